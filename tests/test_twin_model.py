@@ -6,6 +6,7 @@ import pytest
 
 import omms
 from omms import platform
+from omms.config import ConfigError
 from omms.arm import fk_local
 from omms.twin.model import TwinSpec, build_mjcf, mass_budget, rolling_radius_profile
 
@@ -52,12 +53,23 @@ def test_arm_kinematics_equal_eq16(robot):
         assert got[1] == pytest.approx(want[1], abs=1e-9)
 
 
+def test_capsule_wheels_weigh_the_same_with_fewer_joints(robot):
+    m, _ = _model(robot, spec=TwinSpec(wheel_model="capsule"))
+    assert m.nv == 6 + 3 + 3 and m.nu == 6
+    assert sum(m.body_mass) == pytest.approx(robot.platform.m + 3 * 0.95)
+    with pytest.raises(ConfigError, match="twin.wheel_model"):
+        omms.load("experiment", ["twin.wheel_model=mecanum"])
+
+
+@pytest.mark.parametrize("wheels", ["rollers", "capsule"])
 @pytest.mark.parametrize("twist", [(0.05, 0.0, 0.0), (0.0, 0.05, 0.0), (0.0, 0.0, 0.3)],
                          ids=["straight", "sideways", "rotation"])
-def test_open_loop_twist_matches_eqs_5_to_12(robot, twist):
+def test_open_loop_twist_matches_eqs_5_to_12(robot, twist, wheels):
     """Constant voltages that hold a body twist by Eqs. 5-12 give that twist on the twin
-    (mean over 1-3 s; heading 0, so the platform and world frames agree)."""
-    m, d = _model(robot)
+    (mean over 1-3 s; heading 0, so the platform and world frames agree). Measured: the
+    rollers within 0.11 %, the capsule 0.65 % slow (its contact sinks 0.18 mm into the
+    floor, a shorter rolling radius; studies/twin_wheel_models.py)."""
+    m, d = _model(robot, spec=TwinSpec(wheel_model=wheels))
     p = robot.platform
     for _ in range(300):
         mujoco.mj_step(m, d)
@@ -70,9 +82,9 @@ def test_open_loop_twist_matches_eqs_5_to_12(robot, twist):
             seen.append((d.qvel[0], d.qvel[1], d.qvel[5]))
     got = np.mean(seen, axis=0)
     scale = max(abs(twist[0]), abs(twist[1]), 0.18 * abs(twist[2]))
-    # Within 3 % of the twist (yaw rate weighed by the wheel lever L = 0.18 m).
-    assert np.allclose(got[0:2], twist[0:2], atol=0.03 * scale)
-    assert got[2] == pytest.approx(twist[2], abs=0.03 * scale / 0.18)
+    # Within 1 % of the twist (yaw rate weighed by the wheel lever L = 0.18 m).
+    assert np.allclose(got[0:2], twist[0:2], atol=0.01 * scale)
+    assert got[2] == pytest.approx(twist[2], abs=0.01 * scale / 0.18)
 
 
 def test_rolling_radius_nearly_constant(robot):

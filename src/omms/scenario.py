@@ -77,6 +77,12 @@ which are the paper's Section 5.1 values; units in the key name or below)::
     wheel_kp = [1.0, 1.0, 1.0]     # V s/rad
     wheel_ki = [20.0, 20.0, 20.0]  # V/rad
 
+    [twin]                         # omms.twin.model.TwinSpec (plant = "mujoco" only)
+    wheel_model = "rollers"        # "rollers" (six per wheel) | "capsule" (cheap model)
+    floor_friction = 0.8           # contact friction, rollers/tyres on the floor
+    timestep = 0.001               # s, MuJoCo step
+    joint_armature = 0.0           # kg m^2, reflected rotor inertia of the arm motors
+
     [path]                         # omms.path.PathSpec
     X0 = 0.4  Y0 = 0.4  heading0_deg = 0.0  speed = 0.01
     [[path.segments]]
@@ -116,6 +122,7 @@ from .controllers import ControllerSpec
 from .disturbance import DisturbanceSpec
 from .params import RobotParams
 from .path import PathSpec
+from .twin.model import TwinSpec
 
 __all__ = ["InitialState", "ModelSpec", "SimSpec", "Scenario", "builtin_names", "load",
            "loads", "dumps", "parse_override", "apply_overrides"]
@@ -183,6 +190,7 @@ class Scenario:
     actuators: ActuatorSpec = ActuatorSpec()
     sensors: SensorSpec = SensorSpec()
     hierarchy: HierarchySpec = HierarchySpec()
+    twin: TwinSpec = TwinSpec()
     path: PathSpec = PathSpec()
     initial: InitialState = InitialState()
     sim: SimSpec = SimSpec()

@@ -1,5 +1,6 @@
-"""A high-fidelity twin of the OMMS in MuJoCo (issue 4, in progress).
+"""A high-fidelity twin of the OMMS in MuJoCo (issue 4).
 
-:mod:`omms.twin.model` generates the MJCF model from the scenario's parameters.
-The twin is not yet a plant of the simulation loop.
+:mod:`omms.twin.model` generates the MJCF model from the scenario's parameters
+(it needs no MuJoCo); :mod:`omms.twin.run` runs the closed loop on it
+(``plant = "mujoco"``).
 """

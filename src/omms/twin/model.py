@@ -32,13 +32,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import nonnegative, param, positive
+from ..config import nonnegative, one_of, param, positive
 from ..params import RobotParams
 
 __all__ = ["TwinSpec", "build_mjcf", "mass_budget", "rolling_radius_profile", "WHEEL_JOINTS",
            "ARM_JOINTS"]
 
 WHEEL_JOINTS = ("wheel1", "wheel2", "wheel3")
+WHEEL_MODELS = ("rollers", "capsule")
 ARM_JOINTS = ("joint1", "joint2", "joint3")
 
 
@@ -46,6 +47,9 @@ ARM_JOINTS = ("joint1", "joint2", "joint3")
 class TwinSpec:
     """Parameters of the twin that the paper does not give (all assumptions)."""
 
+    wheel_model: str = param("rollers", "", "'rollers': hinge plus passive rollers (Fig. 7(b)); "
+                             "'capsule': one capsule per wheel with anisotropic contact "
+                             "friction (the cheap model)", one_of(*WHEEL_MODELS))
     rollers: int = param(6, "", "Fig. 7(b): six rollers", positive)
     roller_radius: float = param(0.018, "m", "assumption; with roller_half_length the "
                                  "least rolling-radius ripple of a grid search", positive)
@@ -55,14 +59,13 @@ class TwinSpec:
     arm_height: float = param(0.15, "m", "assumption: arm plane above the wheel axles",
                               nonnegative)
     floor_friction: float = param(0.8, "", "assumption: rubber on a smooth floor", positive)
+    axial_friction: float = param(0.003, "", "capsule model: friction along the axle, "
+                                  "standing for the rollers' bearings", nonnegative)
     roller_damping: float = param(1e-5, "N m s/rad", "assumption: roller bearings",
                                   nonnegative)
     joint_armature: float = param(0.0, "kg m^2", "reflected rotor inertia of the arm motors "
                                   "(rotor inertia x 144^2); 0 = point masses only", nonnegative)
     timestep: float = param(0.001, "s", "MuJoCo step", positive)
-    voltage_limit: float = param(24.0, "V", "Section 4.3", positive)
-    joint_torque_limit: float = param(15.4, "N m", "omms.actuators.joint_torque_limit",
-                                      positive)
 
 
 def mass_budget(robot: RobotParams, spec: TwinSpec, theta_d_rad) -> dict:
@@ -131,12 +134,15 @@ def _path_geoms(points) -> list[str]:
 def build_mjcf(robot: RobotParams, spec: TwinSpec = TwinSpec(), start=(0.0, 0.0, 0.0),
                theta0=(math.pi / 4, math.pi / 2, -math.pi / 4),
                theta_d=(math.pi / 4, math.pi / 2, -math.pi / 4), fixed_base: bool = False,
-               path_points=None) -> str:
+               path_points=None, voltage_limit: float = 24.0,
+               joint_torque_limit: float = 15.4) -> str:
     """MJCF text of the twin. Its keyframe "start" puts the platform at
     ``start = (X_C, Y_C, Phi_C)`` (m, m, rad) and the joints at ``theta0`` (rad); load it
     with ``mujoco.mj_resetDataKeyframe(model, data, 0)``. ``fixed_base`` welds the
     platform to the world (for checks of the arm alone). ``path_points`` (n x 2, m),
     if given, are drawn on the floor as a visual-only line (for animations).
+    ``voltage_limit`` (V) and ``joint_torque_limit`` (N m) are the actuators' control
+    ranges (the loop clips its commands first, omms.actuators).
 
     Raises ValueError if the parameters leave no mass or yaw inertia for the
     platform body.
@@ -158,10 +164,13 @@ def build_mjcf(robot: RobotParams, spec: TwinSpec = TwinSpec(), start=(0.0, 0.0,
     Ixy = max(body_I / 2, 1e-4)
     link_I = 1e-6
     X, Y, P = start
+    # impratio 10 keeps the rollers from creeping; the capsule's nearly frictionless axle
+    # direction makes that ratio ill-conditioned (it oscillates sideways), so 1 there.
+    impratio = 10 if spec.wheel_model == "rollers" else 1
     out = ['<mujoco model="omms_twin">',
            '  <compiler angle="radian"/>',
            f'  <option timestep="{_f(spec.timestep)}" integrator="implicitfast" gravity="0 0 -9.8"'
-           f' cone="elliptic" impratio="10"/>',
+           f' cone="elliptic" impratio="{impratio}"/>',
            '  <default>',
            '    <geom condim="3" solref="0.004 1" solimp="0.95 0.99 0.001"/>',
            '  </default>',
@@ -181,9 +190,20 @@ def build_mjcf(robot: RobotParams, spec: TwinSpec = TwinSpec(), start=(0.0, 0.0,
         # Wheel frame: its x axis along the axle.
         out.append(f'      <body name="wheel{i + 1}" pos="{_vec(cx, cy, 0)}" zaxis="{_vec(*ax)}">')
         out.append(f'        <joint name="wheel{i + 1}" type="hinge" axis="0 0 1"/>')
-        Iw = 0.5 * spec.wheel_mass * r * r
-        out.append(f'        <inertial pos="0 0 0" mass="{_f(spec.wheel_mass)}" diaginertia="{_vec(Iw / 2, Iw / 2, Iw)}"/>')
+        # The capsule wheel carries its rollers' mass, so both models weigh the same.
+        mw = spec.wheel_mass + (n * spec.roller_mass if spec.wheel_model == "capsule" else 0.0)
+        Iw = 0.5 * mw * r * r
+        out.append(f'        <inertial pos="0 0 0" mass="{_f(mw)}" diaginertia="{_vec(Iw / 2, Iw / 2, Iw)}"/>')
         out.append(f'        <geom type="cylinder" size="{_vec(0.7 * r, 0.008)}" contype="0" conaffinity="0" rgba="0.3 0.3 0.3 1"/>')
+        if spec.wheel_model == "capsule":
+            # The cheap model: one capsule of radius r along the axle. MuJoCo orients a
+            # capsule-plane contact's first tangent along the capsule's axis, so a
+            # <pair> friction of (axial_friction, floor_friction) leaves the wheel free
+            # to slide along its axle, as the rollers let it.
+            out.append(f'        <geom name="tire{i + 1}" type="capsule" size="{_vec(r, 5e-5)}" '
+                       'contype="0" conaffinity="0" rgba="0.1 0.1 0.1 1"/>')
+            out.append('      </body>')
+            continue
         for k in range(n):
             psi = 2 * math.pi * k / n
             px, py = rc * math.cos(psi), rc * math.sin(psi)
@@ -212,18 +232,24 @@ def build_mjcf(robot: RobotParams, spec: TwinSpec = TwinSpec(), start=(0.0, 0.0,
     out.extend(['      </body>'] * 3)
     out.append('    </body>')
     out.append('  </worldbody>')
+    if spec.wheel_model == "capsule":
+        out.append('  <contact>')
+        for i in range(3):
+            out.append(f'    <pair geom1="floor" geom2="tire{i + 1}" condim="3" friction="'
+                       f'{_vec(spec.axial_friction, spec.floor_friction, 0.005, 0.0001, 0.0001)}"/>')
+        out.append('  </contact>')
     out.append('  <actuator>')
     for i in range(3):
         out.append(f'    <general name="u{i + 1}" joint="wheel{i + 1}" gainprm="{_f(pl.alpha_eff * r)}" '
                    f'biastype="affine" biasprm="0 0 {_f(-pl.beta_eff * r * r)}" ctrllimited="true" '
-                   f'ctrlrange="{_vec(-spec.voltage_limit, spec.voltage_limit)}"/>')
+                   f'ctrlrange="{_vec(-voltage_limit, voltage_limit)}"/>')
     for i in range(3):
         out.append(f'    <motor name="tau{i + 1}" joint="joint{i + 1}" ctrllimited="true" '
-                   f'ctrlrange="{_vec(-spec.joint_torque_limit, spec.joint_torque_limit)}"/>')
+                   f'ctrlrange="{_vec(-joint_torque_limit, joint_torque_limit)}"/>')
     out.append('  </actuator>')
     # qpos in tree order: base (pos, quat), per wheel its hinge and rollers, then the arm.
     qpos = [] if fixed_base else [X, Y, r, math.cos(P / 2), 0.0, 0.0, math.sin(P / 2)]
-    qpos += [0.0] * (3 * (1 + n))
+    qpos += [0.0] * (3 * (1 + (n if spec.wheel_model == "rollers" else 0)))
     qpos += list(theta0)
     out.append('  <keyframe>')
     out.append(f'    <key name="start" qpos="{_vec(*qpos)}"/>')

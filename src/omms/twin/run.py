@@ -26,7 +26,7 @@ from ..loop import COLUMNS, COMPLETED, DIVERGED, SINGULAR, BAD_COMMAND, status_m
 from ..path import Path
 from ..sensors import sensor_setup
 from ..hierarchy import HS_SIZE, pack_hierarchy
-from .model import ARM_JOINTS, WHEEL_JOINTS, TwinSpec, build_mjcf
+from .model import ARM_JOINTS, WHEEL_JOINTS, build_mjcf
 
 __all__ = ["TwinPlant", "simulate_twin"]
 
@@ -40,9 +40,10 @@ class TwinPlant:
         act = scenario.actuators
         lim_u = act.wheel_voltage_limit or 1e6
         lim_t = max(act.joint_torque_limit) or 1e6
-        spec = TwinSpec(voltage_limit=lim_u, joint_torque_limit=lim_t)
-        xml = build_mjcf(scenario.robot, spec, start=tuple(x0[0:3]), theta0=tuple(x0[3:6]),
-                         theta_d=tuple(np.radians(scenario.controller.gains.theta_d_deg)))
+        xml = build_mjcf(scenario.robot, scenario.twin, start=tuple(x0[0:3]),
+                         theta0=tuple(x0[3:6]),
+                         theta_d=tuple(np.radians(scenario.controller.gains.theta_d_deg)),
+                         voltage_limit=lim_u, joint_torque_limit=lim_t)
         self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = mujoco.MjData(self.model)
         mujoco.mj_resetDataKeyframe(self.model, self.data, 0)
