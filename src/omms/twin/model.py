@@ -65,6 +65,9 @@ class TwinSpec:
                                   nonnegative)
     joint_armature: float = param(0.0, "kg m^2", "reflected rotor inertia of the arm motors "
                                   "(rotor inertia x 144^2); 0 = point masses only", nonnegative)
+    motor_reaction: bool = param(True, "", "false: joint 1's motor reacts against the world, "
+                                 "not the platform (a diagnostic, not physics: it removes the "
+                                 "arm's yaw reaction that Eq. 12 leaves out)")
     timestep: float = param(0.001, "s", "MuJoCo step", positive)
 
 

@@ -52,6 +52,8 @@ class TwinPlant:
         self._arm_v = [m.jnt_dofadr[m.joint(j).id] for j in ARM_JOINTS]
         self._wheel_q = [m.jnt_qposadr[m.joint(j).id] for j in WHEEL_JOINTS]
         self._yaw = float(x0[2])
+        self._reaction = scenario.twin.motor_reaction
+        self._platform = m.body("platform").id
         mujoco.mj_forward(self.model, self.data)
 
     def state(self) -> np.ndarray:
@@ -72,6 +74,13 @@ class TwinPlant:
             x[12 + i] = q[self._wheel_q[i]]
         return x
 
+    def _command(self, cmd):
+        self.data.ctrl[:] = cmd
+        if not self._reaction:
+            # Joint 1's motor torque acts on link 1 and, by reaction, -tau1 on the platform
+            # about the vertical; this cancels the platform's share.
+            self.data.xfrc_applied[self._platform, 5] = self.data.ctrl[3]
+
     def advance(self, cmd: np.ndarray, t: float, T: float, p: np.ndarray, slave=None,
                 stride: int = 1) -> bool:
         """Hold ``cmd`` (V, N m) for ``T`` seconds from time ``t``, with the arm disturbance.
@@ -82,13 +91,13 @@ class TwinPlant:
         its state by itself, so the run must stop here).
         """
         m, d = self.model, self.data
-        d.ctrl[:] = cmd
+        self._command(cmd)
         h = m.opt.timestep
         bad = self._mj.mjtWarning.mjWARN_BADQACC
         before = d.warning[bad].number
         for j in range(int(round(T / h))):
             if slave is not None and j > 0 and j % stride == 0:
-                d.ctrl[:] = slave(j // stride)
+                self._command(slave(j // stride))
             taud = plant.arm_disturbance(t + j * h, p)
             for i in range(3):
                 d.qfrc_applied[self._arm_v[i]] = -taud[i]

@@ -1,0 +1,81 @@
+"""The arm-platform coupling (omms.coupling) against MuJoCo's inverse dynamics of the twin."""
+import math
+
+import numpy as np
+import pytest
+
+import omms
+from omms import arm, coupling
+from omms.twin.model import TwinSpec, build_mjcf
+
+mujoco = pytest.importorskip("mujoco")
+
+
+def _floating_twin(robot, phi, theta):
+    """The twin with no gravity and no contacts: a free robot, so that its inverse dynamics
+    are the inertial terms alone."""
+    m = mujoco.MjModel.from_xml_string(build_mjcf(
+        robot, TwinSpec(wheel_model="capsule"), start=(0.1, -0.2, phi), theta0=tuple(theta)))
+    m.opt.gravity[:] = 0.0
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    return m, mujoco.MjData(m)
+
+
+def test_arm_on_a_moving_base_matches_mujoco():
+    """Joint torques and the arm's push on the platform, for random states and accelerations:
+    Eq. 18 plus omms.coupling's terms against mj_inverse (the links' 1e-6 kg m^2 rotational
+    inertia is the only difference)."""
+    robot = omms.load("paper").robot
+    a = robot.arm
+    coef = coupling.moment_coefficients(a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
+    m_arm = a.m1 + a.m2 + a.m3
+    rng = np.random.default_rng(7)
+    for _ in range(6):
+        phi = rng.uniform(-3, 3)
+        th = rng.uniform(-2, 2, 3)
+        m, d = _floating_twin(robot, phi, th)
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+        arm_v = [m.jnt_dofadr[m.joint(j).id] for j in ("joint1", "joint2", "joint3")]
+        v_C, w, dth = rng.uniform(-0.5, 0.5, 2), rng.uniform(-1, 1), rng.uniform(-1, 1, 3)
+        a_C, dw, ddth = rng.uniform(-2, 2, 2), rng.uniform(-3, 3), rng.uniform(-3, 3, 3)
+        d.qvel[0:2], d.qvel[5], d.qvel[arm_v] = v_C, w, dth
+        d.qacc[0:2], d.qacc[5], d.qacc[arm_v] = a_C, dw, ddth
+        mujoco.mj_inverse(m, d)
+        f = d.qfrc_inverse
+        M1 = arm.mass_matrix_derived(th, a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
+        V_fixed = arm.coriolis_derived(th, dth, a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
+        V_moving = arm.coriolis_derived(th, dth + np.array([w, 0, 0]), a.m1, a.m2, a.m3, a.L1,
+                                        a.L2, a.L3)
+        tau = M1 @ ddth + V_fixed + coupling.base_motion_torques(M1, V_moving, V_fixed, phi, th,
+                                                                 dw, a_C, coef)
+        assert np.allclose(f[arm_v], tau, atol=2e-5)
+        # The platform's own inertia, from MuJoCo's bodies (all but the links), about C.
+        links = {m.body(f"link{i}").id for i in (1, 2, 3)}
+        mp, Ip = 0.0, 0.0
+        C = d.body("platform").xpos
+        for b in range(1, m.nbody):
+            if b in links:
+                continue
+            R = d.ximat[b].reshape(3, 3)
+            r = d.xipos[b] - C
+            mp += m.body_mass[b]
+            Ip += (R @ np.diag(m.body_inertia[b]) @ R.T)[2, 2] + m.body_mass[b] * (r[0] ** 2 + r[1] ** 2)
+        push = coupling.arm_reaction(phi, th, w, dth, dw, ddth, a_C, f[arm_v[0]], coef, m_arm)
+        # Platform: its own inertia (centripetal terms vanish, C is its centre of mass) plus
+        # the arm's push; MuJoCo's base rows are the world force and the body-z torque.
+        assert np.allclose(f[0:2], mp * a_C + push[0:2], atol=1e-6)
+        assert f[5] == pytest.approx(Ip * dw + push[2], abs=1e-6)
+
+
+def test_a_still_base_adds_nothing():
+    robot = omms.load("paper").robot
+    a = robot.arm
+    coef = coupling.moment_coefficients(a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
+    th = np.array([0.7, 1.4, -0.6])
+    M1 = arm.mass_matrix_derived(th, a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
+    V = arm.coriolis_derived(th, np.array([0.2, -0.1, 0.3]), a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
+    assert np.allclose(coupling.base_motion_torques(M1, V, V, 0.3, th, 0.0, np.zeros(2), coef),
+                       0.0)
+    # The arm's moment coefficients put its centre of mass where the point masses are.
+    p1 = 0.5 * a.L1 * np.array([math.cos(0.7), math.sin(0.7)])
+    assert coef[2] == pytest.approx(a.m3 * a.L3 / 2) and p1[0] != 0.0
