@@ -22,38 +22,69 @@ import math
 
 import numpy as np
 
-from .linalg3 import solve3
+from .linalg3 import array3, array33, solve3_t
 
 __all__ = ["fk_local", "jacobian", "jacobian_det", "mass_matrix", "coriolis", "gravity",
            "mass_matrix_derived", "coriolis_derived", "mass_matrix_printed",
-           "coriolis_printed", "gravity_printed", "joint_accelerations"]
+           "coriolis_printed", "gravity_printed", "joint_accelerations", "link_vectors",
+           "fk_local_t", "jacobian_t", "joint_trig", "mass_matrix_t", "coriolis_t", "gravity_t",
+           "joint_accelerations_t"]
+
+# Tuple forms (omms.linalg3) do the work and allocate nothing; the array forms
+# call them.  Angles enter through link_vectors (kinematics) and joint_trig
+# (dynamics), so a caller that needs several quantities computes them once.
+
+
+def link_vectors(theta, L1: float, L2: float, L3: float):
+    """``(X, Y, theta123)``: the links as vectors in P (m) and link 3's direction (rad).
+
+    ``X = (L1 cos t1, L2 cos t12, L3 cos t123)``, ``Y`` likewise with sines, where
+    ``t1 = theta1``, ``t12 = t1 + theta2``, ``t123 = t12 + theta3``.
+    """
+    t1 = theta[0]
+    t12 = t1 + theta[1]
+    t123 = t12 + theta[2]
+    return ((L1 * math.cos(t1), L2 * math.cos(t12), L3 * math.cos(t123)),
+            (L1 * math.sin(t1), L2 * math.sin(t12), L3 * math.sin(t123)), t123)
+
+
+def fk_local_t(X, Y, t123: float):
+    """:func:`fk_local` in tuple form, from :func:`link_vectors`."""
+    return (X[0] + X[1] + X[2], Y[0] + Y[1] + Y[2], t123)
+
+
+def jacobian_t(X, Y):
+    """:func:`jacobian` as a row-major 9-tuple, from :func:`link_vectors`."""
+    return (-Y[2] - Y[1] - Y[0], -Y[2] - Y[1], -Y[2],
+            X[2] + X[1] + X[0], X[2] + X[1], X[2],
+            1.0, 1.0, 1.0)
 
 
 def fk_local(theta: np.ndarray, L1: float, L2: float, L3: float) -> np.ndarray:
     """``1q_E = [x_E, y_E, phi_E]`` of Eq. 16: end-effector in the platform frame (m, m, rad)."""
-    t1 = theta[0]
-    t12 = t1 + theta[1]
-    t123 = t12 + theta[2]
-    return np.array([L1 * math.cos(t1) + L2 * math.cos(t12) + L3 * math.cos(t123),
-                     L1 * math.sin(t1) + L2 * math.sin(t12) + L3 * math.sin(t123),
-                     t123])
+    X, Y, t123 = link_vectors(theta, L1, L2, L3)
+    return array3(fk_local_t(X, Y, t123))
 
 
 def jacobian(theta: np.ndarray, L1: float, L2: float, L3: float) -> np.ndarray:
     """Jacobian ``J`` of Eq. 17: ``d(1q_E)/dt = J dtheta`` in the platform frame."""
-    t1 = theta[0]
-    t12 = t1 + theta[1]
-    t123 = t12 + theta[2]
-    s1, s12, s123 = L1 * math.sin(t1), L2 * math.sin(t12), L3 * math.sin(t123)
-    c1, c12, c123 = L1 * math.cos(t1), L2 * math.cos(t12), L3 * math.cos(t123)
-    return np.array([[-s123 - s12 - s1, -s123 - s12, -s123],
-                     [c123 + c12 + c1, c123 + c12, c123],
-                     [1.0, 1.0, 1.0]])
+    X, Y, _ = link_vectors(theta, L1, L2, L3)
+    return array33(jacobian_t(X, Y))
 
 
 def jacobian_det(theta: np.ndarray, L1: float, L2: float) -> float:
     """``det J = L1 L2 sin(theta2)`` (m^2): zero when links 1 and 2 are aligned (after Eq. 21)."""
     return L1 * L2 * math.sin(theta[1])
+
+
+def joint_trig(theta):
+    """``(c2, c3, c23, s2, s3, s23)``: cosines and sines of theta2, theta3 and theta2 + theta3.
+
+    The inertia matrix and the Coriolis terms depend on the joint angles only through these.
+    """
+    t23 = theta[1] + theta[2]
+    return (math.cos(theta[1]), math.cos(theta[2]), math.cos(t23),
+            math.sin(theta[1]), math.sin(theta[2]), math.sin(t23))
 
 
 def _derived_coefficients(m1, m2, m3, L1, L2, L3):
@@ -68,35 +99,25 @@ def _derived_coefficients(m1, m2, m3, L1, L2, L3):
     return k11, k22, k33, a2, a23, a3
 
 
+def _mass_matrix_derived_t(trig, m1, m2, m3, L1, L2, L3):
+    k11, k22, k33, a2, a23, a3 = _derived_coefficients(m1, m2, m3, L1, L2, L3)
+    c2, c3, c23 = trig[0], trig[1], trig[2]
+    M00 = k11 + 2.0 * a2 * c2 + 2.0 * a23 * c23 + 2.0 * a3 * c3
+    M01 = k22 + a2 * c2 + a23 * c23 + 2.0 * a3 * c3
+    M02 = k33 + a23 * c23 + a3 * c3
+    M11 = k22 + 2.0 * a3 * c3
+    M12 = k33 + a3 * c3
+    return (M00, M01, M02, M01, M11, M12, M02, M12, k33)
+
+
 def mass_matrix_derived(theta, m1, m2, m3, L1, L2, L3) -> np.ndarray:
     """Inertia matrix ``M1(theta)`` from Lagrange's equations (point masses), kg m^2."""
-    k11, k22, k33, a2, a23, a3 = _derived_coefficients(m1, m2, m3, L1, L2, L3)
-    c2 = math.cos(theta[1])
-    c3 = math.cos(theta[2])
-    c23 = math.cos(theta[1] + theta[2])
-    M = np.empty((3, 3))
-    M[0, 0] = k11 + 2.0 * a2 * c2 + 2.0 * a23 * c23 + 2.0 * a3 * c3
-    M[0, 1] = k22 + a2 * c2 + a23 * c23 + 2.0 * a3 * c3
-    M[0, 2] = k33 + a23 * c23 + a3 * c3
-    M[1, 1] = k22 + 2.0 * a3 * c3
-    M[1, 2] = k33 + a3 * c3
-    M[2, 2] = k33
-    M[1, 0] = M[0, 1]
-    M[2, 0] = M[0, 2]
-    M[2, 1] = M[1, 2]
-    return M
+    return array33(_mass_matrix_derived_t(joint_trig(theta), m1, m2, m3, L1, L2, L3))
 
 
-def coriolis_derived(theta, dtheta, m1, m2, m3, L1, L2, L3) -> np.ndarray:
-    """Centripetal and Coriolis torques ``V1(theta, dtheta)`` (N m) from the same Lagrangian.
-
-    ``V1_i = sum_jk (dM_ij/dtheta_k - 1/2 dM_jk/dtheta_i) dtheta_j dtheta_k``;
-    M depends on theta2 and theta3 only, through the terms listed above.
-    """
+def _coriolis_derived_t(trig, dtheta, m1, m2, m3, L1, L2, L3):
     _, _, _, a2, a23, a3 = _derived_coefficients(m1, m2, m3, L1, L2, L3)
-    s2 = math.sin(theta[1])
-    s3 = math.sin(theta[2])
-    s23 = math.sin(theta[1] + theta[2])
+    s2, s3, s23 = trig[3], trig[4], trig[5]
     # dM/dtheta2 and dM/dtheta3 (symmetric), upper triangle entries.
     d2_11 = -2.0 * a2 * s2 - 2.0 * a23 * s23
     d2_12 = -a2 * s2 - a23 * s23
@@ -119,35 +140,39 @@ def coriolis_derived(theta, dtheta, m1, m2, m3, L1, L2, L3) -> np.ndarray:
     q2 = d2_11 * w1 * w1 + 2.0 * d2_12 * w1 * w2 + 2.0 * d2_13 * w1 * w3
     q3 = (d3_11 * w1 * w1 + 2.0 * d3_12 * w1 * w2 + 2.0 * d3_13 * w1 * w3
           + d3_22 * w2 * w2 + 2.0 * d3_23 * w2 * w3)
-    return np.array([mdw0, mdw1 - 0.5 * q2, mdw2 - 0.5 * q3])
+    return (mdw0, mdw1 - 0.5 * q2, mdw2 - 0.5 * q3)
+
+
+def coriolis_derived(theta, dtheta, m1, m2, m3, L1, L2, L3) -> np.ndarray:
+    """Centripetal and Coriolis torques ``V1(theta, dtheta)`` (N m) from the same Lagrangian.
+
+    ``V1_i = sum_jk (dM_ij/dtheta_k - 1/2 dM_jk/dtheta_i) dtheta_j dtheta_k``;
+    M depends on theta2 and theta3 only, through the terms listed above.
+    """
+    return array3(_coriolis_derived_t(joint_trig(theta), dtheta, m1, m2, m3, L1, L2, L3))
+
+
+def _mass_matrix_printed_t(trig, m1, m2, m3, Lo):
+    L2o = Lo * Lo
+    c2, c3, c23 = trig[0], trig[1], trig[2]
+    M00 = ((m1 + 5 * m2 + 9 * m3) * L2o / 4 + (m2 / 2 + m3) * L2o * c2
+           + m3 * L2o * c23 + m3 * L2o * c3)
+    M01 = (m2 / 2 + m3) * L2o * c2 + m3 / 2 * L2o * c23 + m3 * L2o * c3
+    M02 = m3 / 2 * L2o * c23 + m3 / 2 * L2o * c3
+    M11 = (m2 / 4 + m3) * L2o + m3 / 4 * L2o + m3 * L2o * c3
+    M12 = m3 / 2 * L2o * c3
+    M22 = m3 / 4 * L2o
+    return (M00, M01, M02, M01, M11, M12, M02, M12, M22)
 
 
 def mass_matrix_printed(theta, m1, m2, m3, Lo) -> np.ndarray:
     """``M1`` exactly as printed in the appendix (symmetric, not always positive definite)."""
-    L2o = Lo * Lo
-    c2 = math.cos(theta[1])
-    c3 = math.cos(theta[2])
-    c23 = math.cos(theta[1] + theta[2])
-    M = np.empty((3, 3))
-    M[0, 0] = ((m1 + 5 * m2 + 9 * m3) * L2o / 4 + (m2 / 2 + m3) * L2o * c2
-               + m3 * L2o * c23 + m3 * L2o * c3)
-    M[0, 1] = (m2 / 2 + m3) * L2o * c2 + m3 / 2 * L2o * c23 + m3 * L2o * c3
-    M[0, 2] = m3 / 2 * L2o * c23 + m3 / 2 * L2o * c3
-    M[1, 0] = M[0, 1]
-    M[1, 1] = (m2 / 4 + m3) * L2o + m3 / 4 * L2o + m3 * L2o * c3
-    M[1, 2] = m3 / 2 * L2o * c3
-    M[2, 0] = M[0, 2]
-    M[2, 1] = M[1, 2]
-    M[2, 2] = m3 / 4 * L2o
-    return M
+    return array33(_mass_matrix_printed_t(joint_trig(theta), m1, m2, m3, Lo))
 
 
-def coriolis_printed(theta, dtheta, m1, m2, m3, Lo) -> np.ndarray:
-    """``V1`` exactly as printed in the appendix (V11, V21, V31), N m."""
+def _coriolis_printed_t(trig, dtheta, m1, m2, m3, Lo):
     L2o = Lo * Lo
-    s2 = math.sin(theta[1])
-    s3 = math.sin(theta[2])
-    s23 = math.sin(theta[1] + theta[2])
+    s2, s3, s23 = trig[3], trig[4], trig[5]
     w1, w2, w3 = dtheta[0], dtheta[1], dtheta[2]
     h = m3 / 2 * L2o
     v1 = (-(m2 / 2 + m3) * L2o * (2 * w1 * w2 + w2 * w2) * s2
@@ -160,49 +185,78 @@ def coriolis_printed(theta, dtheta, m1, m2, m3, Lo) -> np.ndarray:
           - h * (w1 * w3 + w2 * w3) * s3
           + h * (w1 * w1 + w1 * w2 + w1 * w3) * s23
           + h * (w1 * w1 + w2 * w2 + 2 * w1 * w2 + w1 * w3 + w2 * w3) * s3)
-    return np.array([v1, v2, v3])
+    return (v1, v2, v3)
+
+
+def coriolis_printed(theta, dtheta, m1, m2, m3, Lo) -> np.ndarray:
+    """``V1`` exactly as printed in the appendix (V11, V21, V31), N m."""
+    return array3(_coriolis_printed_t(joint_trig(theta), dtheta, m1, m2, m3, Lo))
+
+
+def _gravity_printed_t(theta, m1, m2, m3, Lo, g):
+    t1 = theta[0]
+    t12 = t1 + theta[1]
+    t123 = t12 + theta[2]
+    return ((m1 / 2 + m2 + m3) * g * Lo * math.cos(t1)
+            + (m2 / 2 + m3) * g * Lo * math.cos(t12) + m3 / 2 * g * Lo * math.cos(t123),
+            (m2 / 2 + m3) * g * Lo * math.cos(t12) + m3 / 2 * g * Lo * math.cos(t123),
+            m3 / 2 * g * Lo * math.cos(t123))
 
 
 def gravity_printed(theta, m1, m2, m3, Lo, g) -> np.ndarray:
     """``G1`` as printed (an arm moving in a vertical plane), N m."""
-    t1 = theta[0]
-    t12 = t1 + theta[1]
-    t123 = t12 + theta[2]
-    return np.array([(m1 / 2 + m2 + m3) * g * Lo * math.cos(t1)
-                     + (m2 / 2 + m3) * g * Lo * math.cos(t12) + m3 / 2 * g * Lo * math.cos(t123),
-                     (m2 / 2 + m3) * g * Lo * math.cos(t12) + m3 / 2 * g * Lo * math.cos(t123),
-                     m3 / 2 * g * Lo * math.cos(t123)])
+    return array3(_gravity_printed_t(theta, m1, m2, m3, Lo, g))
+
+
+def mass_matrix_t(trig, m1, m2, m3, L1, L2, L3, printed: bool):
+    """:func:`mass_matrix` as a row-major 9-tuple, from :func:`joint_trig`."""
+    if printed:
+        return _mass_matrix_printed_t(trig, m1, m2, m3, L1)
+    return _mass_matrix_derived_t(trig, m1, m2, m3, L1, L2, L3)
+
+
+def coriolis_t(trig, dtheta, m1, m2, m3, L1, L2, L3, printed: bool):
+    """:func:`coriolis` in tuple form (N m), from :func:`joint_trig`."""
+    if printed:
+        return _coriolis_printed_t(trig, dtheta, m1, m2, m3, L1)
+    return _coriolis_derived_t(trig, dtheta, m1, m2, m3, L1, L2, L3)
+
+
+def gravity_t(theta, m1, m2, m3, L1, g, printed: bool):
+    """:func:`gravity` in tuple form (N m)."""
+    if printed:
+        return _gravity_printed_t(theta, m1, m2, m3, L1, g)
+    return (0.0, 0.0, 0.0)
 
 
 def mass_matrix(theta, m1, m2, m3, L1, L2, L3, printed: bool) -> np.ndarray:
     """``M1(theta)`` of the selected variant, kg m^2."""
-    if printed:
-        return mass_matrix_printed(theta, m1, m2, m3, L1)
-    return mass_matrix_derived(theta, m1, m2, m3, L1, L2, L3)
+    return array33(mass_matrix_t(joint_trig(theta), m1, m2, m3, L1, L2, L3, printed))
 
 
 def coriolis(theta, dtheta, m1, m2, m3, L1, L2, L3, printed: bool) -> np.ndarray:
     """``V1(theta, dtheta)`` of the selected variant, N m."""
-    if printed:
-        return coriolis_printed(theta, dtheta, m1, m2, m3, L1)
-    return coriolis_derived(theta, dtheta, m1, m2, m3, L1, L2, L3)
+    return array3(coriolis_t(joint_trig(theta), dtheta, m1, m2, m3, L1, L2, L3, printed))
 
 
 def gravity(theta, m1, m2, m3, L1, g, printed: bool) -> np.ndarray:
     """``G1(theta)`` of the selected variant, N m (zero for the derived SCARA model)."""
+    return array3(gravity_t(theta, m1, m2, m3, L1, g, printed))
+
+
+def joint_accelerations_t(theta, dtheta, tau, m1, m2, m3, L1, L2, L3, g, printed: bool):
+    """:func:`joint_accelerations` in tuple form (rad/s^2); any indexable inputs."""
+    trig = joint_trig(theta)
+    M = mass_matrix_t(trig, m1, m2, m3, L1, L2, L3, printed)
+    V = coriolis_t(trig, dtheta, m1, m2, m3, L1, L2, L3, printed)
     if printed:
-        return gravity_printed(theta, m1, m2, m3, L1, g)
-    return np.zeros(3)
+        G = _gravity_printed_t(theta, m1, m2, m3, L1, g)
+        rhs = (tau[0] - V[0] - G[0], tau[1] - V[1] - G[1], tau[2] - V[2] - G[2])
+    else:
+        rhs = (tau[0] - V[0], tau[1] - V[1], tau[2] - V[2])
+    return solve3_t(M, rhs)
 
 
 def joint_accelerations(theta, dtheta, tau, m1, m2, m3, L1, L2, L3, g, printed: bool) -> np.ndarray:
     """``ddtheta`` (rad/s^2) solving Eq. 18, ``M1 ddtheta = tau - V1 - G1`` (tau includes -tau_1d)."""
-    M = mass_matrix(theta, m1, m2, m3, L1, L2, L3, printed)
-    rhs = coriolis(theta, dtheta, m1, m2, m3, L1, L2, L3, printed)
-    for i in range(3):
-        rhs[i] = tau[i] - rhs[i]
-    if printed:
-        G = gravity_printed(theta, m1, m2, m3, L1, g)
-        for i in range(3):
-            rhs[i] = rhs[i] - G[i]
-    return solve3(M, rhs)
+    return array3(joint_accelerations_t(theta, dtheta, tau, m1, m2, m3, L1, L2, L3, g, printed))

@@ -15,11 +15,15 @@ import math
 
 import numpy as np
 
-from .arm import fk_local, jacobian
-from .linalg3 import matvec3
+from .arm import fk_local, fk_local_t, jacobian_t, link_vectors
+from .linalg3 import array3, matvec3_t
 
 __all__ = ["wrap_angle", "q_WE", "V_WE", "tracking_error", "posture_error",
-           "posture_error_rate", "target_point_local", "platform_pose_for"]
+           "posture_error_rate", "target_point_local", "platform_pose_for", "q_WE_t", "V_WE_t",
+           "tracking_error_t", "posture_error_t", "posture_error_rate_t", "target_point_local_t"]
+
+# Tuple forms (omms.linalg3) take the cosine and sine of the angle that rotates
+# their frames (c, s), so that a caller computes each once; the array forms call them.
 
 
 def wrap_angle(a: float) -> float:
@@ -27,12 +31,47 @@ def wrap_angle(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def q_WE_t(q_WC, c: float, s: float, p_PE):
+    """:func:`q_WE` in tuple form; ``c, s = cos, sin(Phi_C)``, ``p_PE`` from arm.fk_local_t."""
+    return (q_WC[0] + c * p_PE[0] - s * p_PE[1], q_WC[1] + s * p_PE[0] + c * p_PE[1],
+            q_WC[2] + p_PE[2] - 0.5 * math.pi)
+
+
+def V_WE_t(dq_WC, c: float, s: float, p_PE, jd):
+    """:func:`V_WE` in tuple form; ``c, s = cos, sin(Phi_C)``, ``jd = J dtheta`` (3-tuple)."""
+    rx, ry = c * p_PE[0] - s * p_PE[1], s * p_PE[0] + c * p_PE[1]
+    w = dq_WC[2]
+    return (dq_WC[0] - w * ry + c * jd[0] - s * jd[1],
+            dq_WC[1] + w * rx + s * jd[0] + c * jd[1],
+            w + jd[2])
+
+
+def tracking_error_t(q_R, q_E, c: float, s: float):
+    """:func:`tracking_error` in tuple form; ``c, s = cos, sin(Phi_E)``."""
+    dx, dy = q_R[0] - q_E[0], q_R[1] - q_E[1]
+    return (c * dx + s * dy, -s * dx + c * dy, wrap_angle(q_R[2] - q_E[2]))
+
+
+def posture_error_t(q_WC, c: float, s: float, q_E, p_P):
+    """:func:`posture_error` in tuple form; ``c, s = cos, sin(Phi_C)``."""
+    dx, dy = q_E[0] - q_WC[0], q_E[1] - q_WC[1]
+    return (c * dx + s * dy - p_P[0], -s * dx + c * dy - p_P[1],
+            wrap_angle(q_E[2] - q_WC[2] - p_P[2]))
+
+
+def posture_error_rate_t(dq_WC, c: float, s: float, V_E, e, p_P):
+    """:func:`posture_error_rate` in tuple form; ``c, s = cos, sin(Phi_C)``."""
+    dvx, dvy = V_E[0] - dq_WC[0], V_E[1] - dq_WC[1]
+    w = dq_WC[2]
+    return (c * dvx + s * dvy + w * (e[1] + p_P[1]),
+            -s * dvx + c * dvy - w * (e[0] + p_P[0]),
+            V_E[2] - dq_WC[2])
+
+
 def q_WE(q_WC: np.ndarray, theta: np.ndarray, L1: float, L2: float, L3: float) -> np.ndarray:
     """End-effector posture ``[X_E, Y_E, Phi_E]`` in W (m, m, rad) (Eqs. 15-16)."""
-    p = fk_local(theta, L1, L2, L3)
-    c, s = math.cos(q_WC[2]), math.sin(q_WC[2])
-    return np.array([q_WC[0] + c * p[0] - s * p[1], q_WC[1] + s * p[0] + c * p[1],
-                     q_WC[2] + p[2] - 0.5 * math.pi])
+    X, Y, t123 = link_vectors(theta, L1, L2, L3)
+    return array3(q_WE_t(q_WC, math.cos(q_WC[2]), math.sin(q_WC[2]), fk_local_t(X, Y, t123)))
 
 
 def V_WE(q_WC, dq_WC, theta, dtheta, L1, L2, L3) -> np.ndarray:
@@ -42,21 +81,15 @@ def V_WE(q_WC, dq_WC, theta, dtheta, L1, L2, L3) -> np.ndarray:
     ``W_C 0Rot1 1q_E`` is read as the cross product of the yaw rate with the
     arm's position vector (docs/paper-notes.md).
     """
-    p = fk_local(theta, L1, L2, L3)
-    c, s = math.cos(q_WC[2]), math.sin(q_WC[2])
-    rx, ry = c * p[0] - s * p[1], s * p[0] + c * p[1]
-    jd = matvec3(jacobian(theta, L1, L2, L3), dtheta)
-    w = dq_WC[2]
-    return np.array([dq_WC[0] - w * ry + c * jd[0] - s * jd[1],
-                     dq_WC[1] + w * rx + s * jd[0] + c * jd[1],
-                     w + jd[2]])
+    X, Y, t123 = link_vectors(theta, L1, L2, L3)
+    jd = matvec3_t(jacobian_t(X, Y), dtheta)
+    return array3(V_WE_t(dq_WC, math.cos(q_WC[2]), math.sin(q_WC[2]), fk_local_t(X, Y, t123),
+                         jd))
 
 
 def tracking_error(q_R: np.ndarray, q_E: np.ndarray) -> np.ndarray:
     """``e_o = A(Phi_E) (q_R - q_E)`` of Eq. 19: (m, m, rad) in the end-effector's frame."""
-    c, s = math.cos(q_E[2]), math.sin(q_E[2])
-    dx, dy = q_R[0] - q_E[0], q_R[1] - q_E[1]
-    return np.array([c * dx + s * dy, -s * dx + c * dy, wrap_angle(q_R[2] - q_E[2])])
+    return array3(tracking_error_t(q_R, q_E, math.cos(q_E[2]), math.sin(q_E[2])))
 
 
 def target_point_local(theta_d: np.ndarray, L1: float, L2: float, L3: float) -> np.ndarray:
@@ -66,26 +99,25 @@ def target_point_local(theta_d: np.ndarray, L1: float, L2: float, L3: float) -> 
     ``D = L1 sin(pi/4) + L2 sin(3 pi/4) + L3`` (Eq. 33); ``phi_P`` is the
     offset of Phi_E from Phi_C at the desired posture.
     """
-    p = fk_local(theta_d, L1, L2, L3)
-    return np.array([p[0], p[1], p[2] - 0.5 * math.pi])
+    return array3(target_point_local_t(theta_d, L1, L2, L3))
+
+
+def target_point_local_t(theta_d, L1: float, L2: float, L3: float):
+    """:func:`target_point_local` as a 3-tuple."""
+    X, Y, t123 = link_vectors(theta_d, L1, L2, L3)
+    p = fk_local_t(X, Y, t123)
+    return (p[0], p[1], p[2] - 0.5 * math.pi)
 
 
 def posture_error(q_WC: np.ndarray, q_E: np.ndarray, p_P: np.ndarray) -> np.ndarray:
     """``e = G(Phi_C) (q_E - q_C) - p_P`` of Eq. 34 (m, m, rad), in the platform frame."""
-    c, s = math.cos(q_WC[2]), math.sin(q_WC[2])
-    dx, dy = q_E[0] - q_WC[0], q_E[1] - q_WC[1]
-    return np.array([c * dx + s * dy - p_P[0], -s * dx + c * dy - p_P[1],
-                     wrap_angle(q_E[2] - q_WC[2] - p_P[2])])
+    return array3(posture_error_t(q_WC, math.cos(q_WC[2]), math.sin(q_WC[2]), q_E, p_P))
 
 
 def posture_error_rate(q_WC, dq_WC, V_E, e, p_P) -> np.ndarray:
     """``de/dt`` of Eq. 35 (m/s, m/s, rad/s): ``G (V_E - V_C) + omega_c [e5 + y_P, -(e4 + x_P), 0]``."""
-    c, s = math.cos(q_WC[2]), math.sin(q_WC[2])
-    dvx, dvy = V_E[0] - dq_WC[0], V_E[1] - dq_WC[1]
-    w = dq_WC[2]
-    return np.array([c * dvx + s * dvy + w * (e[1] + p_P[1]),
-                     -s * dvx + c * dvy - w * (e[0] + p_P[0]),
-                     V_E[2] - dq_WC[2]])
+    return array3(posture_error_rate_t(dq_WC, math.cos(q_WC[2]), math.sin(q_WC[2]), V_E, e,
+                                       p_P))
 
 
 def platform_pose_for(q_E: np.ndarray, theta: np.ndarray, L1, L2, L3) -> np.ndarray:

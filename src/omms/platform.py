@@ -7,7 +7,8 @@ rad) and ``dq_WC`` its time derivative in W (m/s, m/s, rad/s).
 Wheel i sits at angle ``a_i = 2 pi (i-1)/3`` in P (Eq. 2) and drives
 tangentially, ``D_i = [-sin a_i, cos a_i]`` in P (Eq. 3; the printed
 ``D_w1 = R(Phi_c) P_w1 / L`` would be radial, see docs/paper-notes.md).
-All functions are pure and written in plain array code.
+All functions are pure and written in plain array code; the ``*_t`` functions
+are their allocation-free tuple forms (omms.linalg3), which the others call.
 """
 from __future__ import annotations
 
@@ -15,14 +16,81 @@ import math
 
 import numpy as np
 
-from .linalg3 import matvec3
+from .linalg3 import array3, array33, matvec3, matvec3_t
 
 __all__ = ["WHEEL_ANGLES", "wheel_matrix", "wheel_matrix_inverse", "wheel_speeds",
            "platform_velocity_from_wheels", "body_velocity", "friction_disturbance",
-           "axial_slip_velocity", "platform_acceleration", "eq12_matrices"]
+           "axial_slip_velocity", "platform_acceleration", "eq12_matrices", "wheel_directions",
+           "wheel_matrix_t", "wheel_matrix_inverse_t", "rim_speeds_t", "wheel_speeds_t",
+           "friction_disturbance_t",
+           "axial_slip_velocity_t", "platform_acceleration_t"]
 
 #: Wheel mounting angles a_i in the platform frame, rad (Eq. 2).
 WHEEL_ANGLES = (0.0, 2.0 * math.pi / 3.0, 4.0 * math.pi / 3.0)
+
+
+# Tuple forms (omms.linalg3): the heading enters only through S and C, the sines
+# and cosines of a_i + phi from wheel_directions, so a caller computes them once.
+
+
+def wheel_directions(phi: float):
+    """``(S, C)`` at heading ``phi`` (rad): ``S[i] = sin(a_i + phi)``, ``C[i] = cos(a_i + phi)``."""
+    a0, a1, a2 = WHEEL_ANGLES[0] + phi, WHEEL_ANGLES[1] + phi, WHEEL_ANGLES[2] + phi
+    return ((math.sin(a0), math.sin(a1), math.sin(a2)),
+            (math.cos(a0), math.cos(a1), math.cos(a2)))
+
+
+def wheel_matrix_t(S, C, L: float):
+    """:func:`wheel_matrix` as a row-major 9-tuple, from :func:`wheel_directions`."""
+    return (-S[0], C[0], L, -S[1], C[1], L, -S[2], C[2], L)
+
+
+def wheel_matrix_inverse_t(S, C, L: float):
+    """:func:`wheel_matrix_inverse` as a row-major 9-tuple, from :func:`wheel_directions`."""
+    k = 1.0 / (3.0 * L)
+    return (-2.0 / 3.0 * S[0], -2.0 / 3.0 * S[1], -2.0 / 3.0 * S[2],
+            2.0 / 3.0 * C[0], 2.0 / 3.0 * C[1], 2.0 / 3.0 * C[2], k, k, k)
+
+
+def rim_speeds_t(S, C, L: float, dq_WC):
+    """Wheel rim speeds ``r z = H^{-1} dq_WC`` (m/s, 3-tuple), Eq. 6; ``dq_WC`` a 3-tuple."""
+    return matvec3_t(wheel_matrix_t(S, C, L), dq_WC)
+
+
+def wheel_speeds_t(S, C, dq_WC, L: float, r: float):
+    """:func:`wheel_speeds` in tuple form (rad/s), from :func:`wheel_directions`."""
+    v = rim_speeds_t(S, C, L, dq_WC)
+    return (v[0] / r, v[1] / r, v[2] / r)
+
+
+def friction_disturbance_t(S, C, f_M, f_A, L: float):
+    """:func:`friction_disturbance` in tuple form (N, N, N m)."""
+    fd0 = fd1 = fd2 = 0.0
+    for i in range(3):
+        fd0 += -S[i] * f_M[i] + C[i] * f_A[i]
+        fd1 += C[i] * f_M[i] + S[i] * f_A[i]
+        fd2 += L * f_M[i]
+    return (fd0, fd1, fd2)
+
+
+def axial_slip_velocity_t(S, C, dq_WC):
+    """:func:`axial_slip_velocity` in tuple form, m/s."""
+    return (C[0] * dq_WC[0] + S[0] * dq_WC[1], C[1] * dq_WC[0] + S[1] * dq_WC[1],
+            C[2] * dq_WC[0] + S[2] * dq_WC[1])
+
+
+def platform_acceleration_t(S, C, dq_WC, u, f_d, m: float, I: float, L: float, alpha: float,
+                            beta: float):
+    """:func:`platform_acceleration` in tuple form (m/s^2, m/s^2, rad/s^2)."""
+    # alpha H^-T u, written out over the wheels (rows of H^-1 as in wheel_matrix).
+    g0 = g1 = g2 = 0.0
+    for i in range(3):
+        g0 += -S[i] * u[i]
+        g1 += C[i] * u[i]
+        g2 += L * u[i]
+    return ((alpha * g0 - f_d[0] - 1.5 * beta * dq_WC[0]) / m,
+            (alpha * g1 - f_d[1] - 1.5 * beta * dq_WC[1]) / m,
+            (alpha * g2 - f_d[2] - 3.0 * beta * L * L * dq_WC[2]) / I)
 
 
 def wheel_matrix(phi: float, L: float) -> np.ndarray:
@@ -30,13 +98,8 @@ def wheel_matrix(phi: float, L: float) -> np.ndarray:
 
     Row i is ``[-sin(a_i + phi), cos(a_i + phi), L]`` (Eq. 5).
     """
-    B = np.empty((3, 3))
-    for i in range(3):
-        a = WHEEL_ANGLES[i] + phi
-        B[i, 0] = -math.sin(a)
-        B[i, 1] = math.cos(a)
-        B[i, 2] = L
-    return B
+    S, C = wheel_directions(phi)
+    return array33(wheel_matrix_t(S, C, L))
 
 
 def wheel_matrix_inverse(phi: float, L: float) -> np.ndarray:
@@ -45,18 +108,14 @@ def wheel_matrix_inverse(phi: float, L: float) -> np.ndarray:
     Because the rows of ``H^{-1}`` satisfy ``H^{-T} H^{-1} = diag(3/2, 3/2, 3 L^2)``,
     ``H = diag(2/3, 2/3, 1/(3 L^2)) H^{-T}``.
     """
-    H = np.empty((3, 3))
-    for i in range(3):
-        a = WHEEL_ANGLES[i] + phi
-        H[0, i] = -2.0 / 3.0 * math.sin(a)
-        H[1, i] = 2.0 / 3.0 * math.cos(a)
-        H[2, i] = 1.0 / (3.0 * L)
-    return H
+    S, C = wheel_directions(phi)
+    return array33(wheel_matrix_inverse_t(S, C, L))
 
 
 def wheel_speeds(phi: float, dq_WC: np.ndarray, L: float, r: float) -> np.ndarray:
     """Wheel angular velocities ``z = [w1, w2, w3]`` in rad/s from ``dq_WC`` (Eq. 6)."""
-    return matvec3(wheel_matrix(phi, L), dq_WC) / r
+    S, C = wheel_directions(phi)
+    return array3(wheel_speeds_t(S, C, dq_WC, L, r))
 
 
 def platform_velocity_from_wheels(phi: float, z: np.ndarray, L: float, r: float) -> np.ndarray:
@@ -77,23 +136,14 @@ def friction_disturbance(phi: float, f_M: np.ndarray, f_A: np.ndarray, L: float)
     positive drive and outward motion respectively (Eq. 9).  Equivalently
     ``f_d = H^{-T} f_M + [F_A; 0]``.
     """
-    fd = np.zeros(3)
-    for i in range(3):
-        a = WHEEL_ANGLES[i] + phi
-        s, c = math.sin(a), math.cos(a)
-        fd[0] += -s * f_M[i] + c * f_A[i]
-        fd[1] += c * f_M[i] + s * f_A[i]
-        fd[2] += L * f_M[i]
-    return fd
+    S, C = wheel_directions(phi)
+    return array3(friction_disturbance_t(S, C, f_M, f_A, L))
 
 
 def axial_slip_velocity(phi: float, dq_WC: np.ndarray) -> np.ndarray:
     """Velocity of each wheel's contact point along its axle (radially outward), m/s."""
-    v = np.empty(3)
-    for i in range(3):
-        a = WHEEL_ANGLES[i] + phi
-        v[i] = math.cos(a) * dq_WC[0] + math.sin(a) * dq_WC[1]
-    return v
+    S, C = wheel_directions(phi)
+    return array3(axial_slip_velocity_t(S, C, dq_WC))
 
 
 def eq12_matrices(phi: float, m: float, I: float, L: float, alpha: float, beta: float):
@@ -133,13 +183,5 @@ def platform_acceleration(phi: float, dq_WC: np.ndarray, u: np.ndarray, f_d: np.
     ``M ddq = alpha H^{-T} u - V dq - f_d`` with ``M = diag(m, m, I)`` and
     ``V = diag(1.5 beta, 1.5 beta, 3 beta L^2)`` (Eq. 13), which is solved here.
     """
-    # alpha H^-T u, written out over the wheels (rows of H^-1 as in wheel_matrix).
-    g0 = g1 = g2 = 0.0
-    for i in range(3):
-        a = WHEEL_ANGLES[i] + phi
-        g0 += -math.sin(a) * u[i]
-        g1 += math.cos(a) * u[i]
-        g2 += L * u[i]
-    return np.array([(alpha * g0 - f_d[0] - 1.5 * beta * dq_WC[0]) / m,
-                     (alpha * g1 - f_d[1] - 1.5 * beta * dq_WC[1]) / m,
-                     (alpha * g2 - f_d[2] - 3.0 * beta * L * L * dq_WC[2]) / I])
+    S, C = wheel_directions(phi)
+    return array3(platform_acceleration_t(S, C, dq_WC, u, f_d, m, I, L, alpha, beta))
