@@ -32,15 +32,16 @@ import numpy as np
 
 from . import arm
 from .config import ConfigError, nonnegative, one_of, param, positive
-from .endeffector import (V_WE, posture_error, posture_error_rate, q_WE, target_point_local,
-                          tracking_error)
-from .linalg3 import mattvec3, matvec3, solve3
-from .platform import wheel_matrix, wheel_matrix_inverse
+from .endeffector import (V_WE_t, posture_error_rate_t, posture_error_t, q_WE_t,
+                          target_point_local_t, tracking_error_t)
+from .linalg3 import (add3, div3, mattvec3_t, matvec3_t, mul3, put3, put3s, row3, scale3,
+                      solve3_t, sub3, vec3)
+from .platform import wheel_directions, wheel_matrix_inverse_t, wheel_matrix_t
 from .plant import (P_ALPHA, P_BETA, P_G, P_I, P_L, P_L1, P_L2, P_L3, P_M, P_M1, P_M2, P_M3,
                     P_PRINTED)
 
-__all__ = ["Gains", "ControllerSpec", "sat", "paper_step", "pack_gains", "pack_options",
-           "LOG_NAMES", "XC_NAMES", "initial_state"]
+__all__ = ["Gains", "ControllerSpec", "sat", "paper_step", "paper_step_into", "pack_gains",
+           "pack_options", "LOG_NAMES", "XC_NAMES", "initial_state"]
 
 
 @dataclass(frozen=True)
@@ -212,24 +213,26 @@ def _switch(s: float, delta: float, mode: int) -> float:
     return sat(s, delta)
 
 
-def _observe(prev, dth, dqC, phi, u_applied, xc, M1, V1, G1, mp, gains, T):
-    """One update of the disturbance observer (see :class:`ControllerSpec`)."""
-    out = np.empty(6)
+def _observe(prev_a, prev_p, dth, dqC, S, C, u_applied, xc, M1, V1, G1, mp, gains, T):
+    """One update of the disturbance observer (see :class:`ControllerSpec`).
+
+    ``prev_a, prev_p`` are the last estimates of tau_1d (N m) and f_d (N, N, N m);
+    ``S, C`` the wheel directions at the measured heading (omms.platform),
+    ``M1, V1, G1`` the model's arm terms in tuple form (omms.arm). Returns the
+    new estimates as two 3-tuples.
+    """
     ga = 1.0 - math.exp(-gains[G_OBS, 0] * T)
     gp = 1.0 - math.exp(-gains[G_OBS, 1] * T)
-    acc = (dth - xc[17:20]) / T
-    raw_a = u_applied[3:6] - matvec3(M1, acc) - V1 - G1
-    B = wheel_matrix(phi, mp[P_L])
+    acc = div3(sub3(dth, vec3(xc, 17)), T)
+    raw_a = sub3(sub3(sub3(vec3(u_applied, 3), matvec3_t(M1, acc)), V1), G1)
     alpha, beta, Lp = mp[P_ALPHA], mp[P_BETA], mp[P_L]
-    gen = alpha * mattvec3(B, u_applied[0:3])
-    dv = (dqC - xc[20:23]) / T
-    raw_p = np.array([gen[0] - 1.5 * beta * dqC[0] - mp[P_M] * dv[0],
-                      gen[1] - 1.5 * beta * dqC[1] - mp[P_M] * dv[1],
-                      gen[2] - 3.0 * beta * Lp * Lp * dqC[2] - mp[P_I] * dv[2]])
-    for i in range(3):
-        out[i] = prev[i] + ga * (raw_a[i] - prev[i])
-        out[3 + i] = prev[3 + i] + gp * (raw_p[i] - prev[3 + i])
-    return out
+    gen = mattvec3_t(wheel_matrix_t(S, C, Lp), vec3(u_applied, 0))
+    dv = div3(sub3(dqC, vec3(xc, 20)), T)
+    raw_p = (alpha * gen[0] - 1.5 * beta * dqC[0] - mp[P_M] * dv[0],
+             alpha * gen[1] - 1.5 * beta * dqC[1] - mp[P_M] * dv[1],
+             alpha * gen[2] - 3.0 * beta * Lp * Lp * dqC[2] - mp[P_I] * dv[2])
+    return (add3(prev_a, scale3(sub3(raw_a, prev_a), ga)),
+            add3(prev_p, scale3(sub3(raw_p, prev_p), gp)))
 
 
 def paper_step(y, ref, d_known, u_applied, xc, mp, gains, opts, T):
@@ -265,84 +268,100 @@ def paper_step(y, ref, d_known, u_applied, xc, mp, gains, opts, T):
     xc_new : array
     log : (len(LOG_NAMES),) array
     """
+    cmd = np.empty(6)
+    xc_new = np.empty(NXC)
+    log = np.empty(len(LOG_NAMES))
+    paper_step_into(y, ref, d_known, u_applied, xc, mp, gains, opts, T, cmd, xc_new, log)
+    return cmd, xc_new, log
+
+
+def paper_step_into(y, ref, d_known, u_applied, xc, mp, gains, opts, T, cmd, xc_new, log):
+    """:func:`paper_step` into ``cmd`` (6,), ``xc_new`` (NXC,) and ``log``; allocates nothing.
+
+    ``xc_new`` must not be ``xc``.  Scalar code on 3-tuples (omms.linalg3): each
+    sine and cosine is computed once and shared between the laws.
+    """
     L1, L2, L3 = mp[P_L1], mp[P_L2], mp[P_L3]
-    qC, dqC, th, dth = y[0:3], y[3:6], y[6:9], y[9:12]
-    qR, VR, AR = ref[0:3], ref[3:6], ref[6:9]
-    K, Kv, k = gains[G_K], gains[G_KV], gains[G_k]
-    Pv, Qv, P, Q = gains[G_PV], gains[G_QV], gains[G_P], gains[G_Q]
+    qC, dqC, th, dth = vec3(y, 0), vec3(y, 3), vec3(y, 6), vec3(y, 9)
+    qR, VR, AR = vec3(ref, 0), vec3(ref, 3), vec3(ref, 6)
+    K, Kv, k = row3(gains, G_K), row3(gains, G_KV), row3(gains, G_k)
+    Pv, Qv, P, Q = row3(gains, G_PV), row3(gains, G_QV), row3(gains, G_P), row3(gains, G_Q)
     delta = gains[G_DELTA, 0]
     switch_mode = opts[O_SIGN]
     started = xc[10] > 0.5
+    zero = (0.0, 0.0, 0.0)
 
     mode = opts[O_DIST]
     printed = mp[P_PRINTED] != 0.0
-    M1 = arm.mass_matrix(th, mp[P_M1], mp[P_M2], mp[P_M3], L1, L2, L3, printed)
-    V1 = arm.coriolis(th, dth, mp[P_M1], mp[P_M2], mp[P_M3], L1, L2, L3, printed)
-    G1 = arm.gravity(th, mp[P_M1], mp[P_M2], mp[P_M3], L1, mp[P_G], printed)
-    dist = np.zeros(6)
+    trig = arm.joint_trig(th)
+    M1 = arm.mass_matrix_t(trig, mp[P_M1], mp[P_M2], mp[P_M3], L1, L2, L3, printed)
+    V1 = arm.coriolis_t(trig, dth, mp[P_M1], mp[P_M2], mp[P_M3], L1, L2, L3, printed)
+    G1 = arm.gravity_t(th, mp[P_M1], mp[P_M2], mp[P_M3], L1, mp[P_G], printed)
+    Sw, Cw = wheel_directions(qC[2])
+    dist_a = zero
+    dist_p = zero
     if mode == D_KNOWN:
-        dist[:] = d_known
+        dist_a, dist_p = vec3(d_known, 0), vec3(d_known, 3)
     elif mode == D_OBSERVER:
-        dist[:] = xc[11:17]
+        dist_a, dist_p = vec3(xc, 11), vec3(xc, 14)
         if started:
-            dist[:] = _observe(dist, dth, dqC, qC[2], u_applied, xc, M1, V1, G1, mp, gains, T)
+            dist_a, dist_p = _observe(dist_a, dist_p, dth, dqC, Sw, Cw, u_applied, xc, M1, V1,
+                                      G1, mp, gains, T)
 
-    qE = q_WE(qC, th, L1, L2, L3)
-    VE = V_WE(qC, dqC, th, dth, L1, L2, L3)
-    J = arm.jacobian(th, L1, L2, L3)
+    X, Y, t123 = arm.link_vectors(th, L1, L2, L3)
+    pE = arm.fk_local_t(X, Y, t123)
+    J = arm.jacobian_t(X, Y)
+    cC, sC = math.cos(qC[2]), math.sin(qC[2])
+    qE = q_WE_t(qC, cC, sC, pE)
+    VE = V_WE_t(dqC, cC, sC, pE, matvec3_t(J, dth))
     detJ = arm.jacobian_det(th, L1, L2)
 
     # --- Kinematic controller, Eq. 21 -------------------------------------
-    eo = tracking_error(qR, qE)
+    cE, sE = math.cos(qE[2]), math.sin(qE[2])
+    eo = tracking_error_t(qR, qE, cE, sE)
     if opts[O_PHIDOT] == 0:
         # The Phi_E rate that Eq. 21 itself commands (row 3 of Eq. 29): it makes
         # dA/dt A^-1 exact whenever the arm follows dtheta_d, without an algebraic loop.
         phidot_E = VR[2] + K[2] * eo[2]
     else:
         phidot_E = VE[2]
-    cE, sE = math.cos(qE[2]), math.sin(qE[2])
     w0 = phidot_E * eo[1] + K[0] * eo[0]
     w1 = -phidot_E * eo[0] + K[1] * eo[1]
     w2 = K[2] * eo[2]
-    VE_des = np.array([VR[0] + cE * w0 - sE * w1, VR[1] + sE * w0 + cE * w1, VR[2] + w2])
-    cC, sC = math.cos(qC[2]), math.sin(qC[2])
-    pE = arm.fk_local(th, L1, L2, L3)
+    VE_des = (VR[0] + cE * w0 - sE * w1, VR[1] + sE * w0 + cE * w1, VR[2] + w2)
     rx, ry = cC * pE[0] - sC * pE[1], sC * pE[0] + cC * pE[1]
     om = dqC[2]
     gx = VE_des[0] - dqC[0] + om * ry
     gy = VE_des[1] - dqC[1] - om * rx
-    local = np.array([cC * gx + sC * gy, -sC * gx + cC * gy, VE_des[2] - om])
+    local = (cC * gx + sC * gy, -sC * gx + cC * gy, VE_des[2] - om)
+    thd_dot = zero
     if abs(detJ) > DET_J_MIN:
-        thd_dot = solve3(J, local)
-    else:
-        thd_dot = np.zeros(3)
+        thd_dot = solve3_t(J, local)
 
     # --- ISMC, Eqs. 22-26 and 44 ------------------------------------------
+    thdd_d = zero
     if opts[O_THDD] == 0 and started:
-        thdd_d = (thd_dot - xc[3:6]) / T
-    else:
-        thdd_d = np.zeros(3)
-    ev = dth - thd_dot
-    Iv = xc[0:3]
-    Sv = ev + Kv * Iv
-    mu = np.empty(3)
-    for i in range(3):
-        mu[i] = -Qv[i] * Sv[i] - Pv[i] * _switch(Sv[i], delta, switch_mode) - Kv[i] * ev[i]
-    tau = matvec3(M1, thdd_d + mu) + V1 + G1
+        thdd_d = div3(sub3(thd_dot, vec3(xc, 3)), T)
+    ev = sub3(dth, thd_dot)
+    Iv = vec3(xc, 0)
+    Sv = add3(ev, mul3(Kv, Iv))
+    mu = (-Qv[0] * Sv[0] - Pv[0] * _switch(Sv[0], delta, switch_mode) - Kv[0] * ev[0],
+          -Qv[1] * Sv[1] - Pv[1] * _switch(Sv[1], delta, switch_mode) - Kv[1] * ev[1],
+          -Qv[2] * Sv[2] - Pv[2] * _switch(Sv[2], delta, switch_mode) - Kv[2] * ev[2])
+    tau = add3(add3(matvec3_t(M1, add3(thdd_d, mu)), V1), G1)
     if mode != D_UNKNOWN:
-        tau = tau + dist[0:3]
+        tau = add3(tau, dist_a)
 
     # --- DSMC, Eqs. 33-40 and 45 ------------------------------------------
-    pP = target_point_local(gains[G_THD], L1, L2, L3)
-    e = posture_error(qC, qE, pP)
-    de = posture_error_rate(qC, dqC, VE, e, pP)
-    S = de + k * e
+    pP = target_point_local_t(row3(gains, G_THD), L1, L2, L3)
+    e = posture_error_t(qC, cC, sC, qE, pP)
+    de = posture_error_rate_t(dqC, cC, sC, VE, e, pP)
+    S = add3(de, mul3(k, e))
+    qdd_ref = zero
     if opts[O_QDD] == 0:
-        qdd_ref = AR.copy()
+        qdd_ref = AR
     elif opts[O_QDD] == 1 and started:
-        qdd_ref = (VE - xc[7:10]) / T
-    else:
-        qdd_ref = np.zeros(3)
+        qdd_ref = div3(sub3(VE, vec3(xc, 7)), T)
     # Row 3 of G^-1 is [0 0 1] and row 3 of Delta_1 has no domega_c, so eta3 is
     # known first and fixes the platform's commanded angular acceleration.
     eta3 = Q[2] * S[2] + P[2] * _switch(S[2], delta, switch_mode) + k[2] * de[2]
@@ -357,53 +376,39 @@ def paper_step(y, ref, d_known, u_applied, xc, mp, gains, opts, T):
     d2 = -domega * ax - 2.0 * om * de[0] + om * om * ay + k[1] * de[1]
     z0 = Q[0] * S[0] + P[0] * _switch(S[0], delta, switch_mode) + d1
     z1 = Q[1] * S[1] + P[1] * _switch(S[1], delta, switch_mode) + d2
-    eta = np.array([cC * z0 - sC * z1, sC * z0 + cC * z1, eta3])
-    H = wheel_matrix_inverse(qC[2], mp[P_L])
+    eta = (cC * z0 - sC * z1, sC * z0 + cC * z1, eta3)
+    H = wheel_matrix_inverse_t(Sw, Cw, mp[P_L])
     alpha, beta, Lp = mp[P_ALPHA], mp[P_BETA], mp[P_L]
-    acc = qdd_ref + eta
-    gen = np.array([mp[P_M] * acc[0] + 1.5 * beta * dqC[0],
-                    mp[P_M] * acc[1] + 1.5 * beta * dqC[1],
-                    mp[P_I] * acc[2] + 3.0 * beta * Lp * Lp * dqC[2]])
+    acc = add3(qdd_ref, eta)
+    gen = (mp[P_M] * acc[0] + 1.5 * beta * dqC[0],
+           mp[P_M] * acc[1] + 1.5 * beta * dqC[1],
+           mp[P_I] * acc[2] + 3.0 * beta * Lp * Lp * dqC[2])
     if mode != D_UNKNOWN:
-        gen = gen + dist[3:6]
-    u = mattvec3(H, gen) / alpha
-    vref = np.zeros(3)
+        gen = add3(gen, dist_p)
+    u = div3(mattvec3_t(H, gen), alpha)
+    vref = zero
     if opts[O_KIND] == K_PID:
         # Baseline: no model, no feed-forward; set-points for the slave loops only.
-        fb = gains[G_PKP] * e + gains[G_PKI] * xc[23:26]
-        vref[0] = VE[0] + cC * fb[0] - sC * fb[1]
-        vref[1] = VE[1] + sC * fb[0] + cC * fb[1]
-        vref[2] = VE[2] + fb[2]
-        for i in range(3):
-            u[i] = 0.0
-            tau[i] = 0.0
+        fb = add3(mul3(row3(gains, G_PKP), e), mul3(row3(gains, G_PKI), vec3(xc, 23)))
+        vref = (VE[0] + cC * fb[0] - sC * fb[1], VE[1] + sC * fb[0] + cC * fb[1],
+                VE[2] + fb[2])
+        u = zero
+        tau = zero
 
-    cmd = np.empty(6)
-    cmd[0:3] = u
-    cmd[3:6] = tau
-    xc_new = np.empty(NXC)
-    xc_new[0:3] = Iv + ev * T
+    put3s(cmd, 0, (u, tau))
+    put3(xc_new, 0, add3(Iv, scale3(ev, T)))
     if opts[O_AW] == 1 and started:
         for i in range(3):
             # The integral of the last period is what saturation made useless.
             if u_applied[9 + i] > 0.5:
                 xc_new[i] = Iv[i]
-
-    xc_new[3:6] = thd_dot
+    put3(xc_new, 3, thd_dot)
     xc_new[6] = om
-    xc_new[7:10] = VE
+    put3(xc_new, 7, VE)
     xc_new[10] = 1.0
-    xc_new[11:17] = dist
-    xc_new[17:20] = dth
-    xc_new[20:23] = dqC
-    xc_new[23:26] = xc[23:26] + e * T
-    log = np.empty(len(LOG_NAMES))
-    log[0:3], log[3:6], log[6:9] = qE, VE, eo
-    log[9:12], log[12:15], log[15:18] = e, de, ev
-    log[18:21], log[21:24], log[24:27] = Sv, S, mu
-    log[27:30], log[30:33], log[33:36] = eta, thd_dot, thdd_d
+    put3s(xc_new, 11, (dist_a, dist_p))
+    put3s(xc_new, 17, (dth, dqC, add3(vec3(xc, 23), scale3(e, T))))
+    # The log, in the order of LOG_NAMES.
+    put3s(log, 0, (qE, VE, eo, e, de, ev, Sv, S, mu, eta, thd_dot, thdd_d))
     log[36], log[37] = domega, detJ
-    log[38:44] = dist
-    log[44:47] = vref
-    log[47:50] = qdd_ref
-    return cmd, xc_new, log
+    put3s(log, 38, (dist_a, dist_p, vref, qdd_ref))

@@ -15,10 +15,13 @@ import numpy as np
 
 from . import controllers, plant
 from .actuators import saturate
+from .arm import fk_local_t, jacobian_t, link_vectors
 from .hierarchy import HP_ON, HP_STEPS, slave_step
-from .endeffector import V_WE, posture_error, q_WE, target_point_local, tracking_error
-from .platform import wheel_speeds
-from .sensors import SP_MODE, hardware_measurement, ideal_measurement
+from .endeffector import V_WE_t, posture_error_t, q_WE_t, target_point_local, tracking_error_t
+from .linalg3 import matvec3_t, put3, row3, vec3
+from .platform import wheel_directions, wheel_speeds_t
+from .sensors import SP_MODE, hardware_measurement, ideal_measurement_into
+from .sensors import ideal_measurement  # noqa: F401  (omms.twin.run takes it from here)
 
 __all__ = ["COLUMNS", "run_chunk", "status_message", "RUNNING", "COMPLETED", "SINGULAR",
            "BAD_COMMAND", "DIVERGED"]
@@ -104,32 +107,45 @@ def run_chunk(k0, k1, n, x, xc, held, last, xs, hs, out, status, tk, ref, sample
     ns = int(hp[HP_STEPS]) if slaves else 1
     hs_dt = T / ns
     nsub_s = max(1, nsub // ns)
+    # Work buffers, allocated once per chunk: the steps themselves allocate nothing
+    # (with ideal sensors and no slaves).
     sv = np.zeros(12)
     cmd_ff = np.zeros(6)
     d_known = np.zeros(6)
     uu = np.zeros(12)
+    y = np.zeros(12)
+    fd = np.zeros(3)
+    taud = np.zeros(3)
+    cmd = np.zeros(6)
+    xc_new = np.zeros(controllers.NXC)
+    log = np.zeros(len(controllers.LOG_NAMES))
+    x_new = np.zeros(plant.NX)
+    work = plant.rk4_work()
     for k in range(k0, k1):
         t = tk[k]
         if hardware:
             y = hardware_measurement(x, xs, sp, mp[plant.P_L], mp[plant.P_R])
         else:
-            y = ideal_measurement(x)
-        fd = plant.disturbance_vector(x, samples[k], p)
-        taud = plant.arm_disturbance(t, p)
+            ideal_measurement_into(x, y)
+        put3(fd, 0, plant.disturbance_vector_t(x, row3(samples, k, 0), row3(samples, k, 3), p))
+        put3(taud, 0, plant.arm_disturbance_t(t, p))
         if known:
             for i in range(3):
                 d_known[i] = taud[i]
                 d_known[3 + i] = fd[i]
-        cmd, xc_new, log = controllers.paper_step(y, ref[k], d_known, last, xc, mp, gains,
-                                                  opts, T)
-        xc[:] = xc_new
+        controllers.paper_step_into(y, ref[k], d_known, last, xc, mp, gains, opts, T, cmd,
+                                    xc_new, log)
+        for i in range(controllers.NXC):
+            xc[i] = xc_new[i]
         if slaves:
             # Set-points for the slaves: the rates the master's laws command (Eqs. 23, 39).
             slave_setpoints(sv, y, log, pid)
             for i in range(6):
                 cmd_ff[i] = cmd[i]
-            cmd = slave_step(cmd_ff, sv, 0.0, x, hs, hp, xs, sp, hardware, hs_dt, y[2],
-                             mp[plant.P_L], mp[plant.P_R])
+            c0 = slave_step(cmd_ff, sv, 0.0, x, hs, hp, xs, sp, hardware, hs_dt, y[2],
+                            mp[plant.P_L], mp[plant.P_R])
+            for i in range(6):
+                cmd[i] = c0[i]
         if act[4] > 0.5:  # one-sample computation delay
             for i in range(6):
                 cmd[i], held[i] = held[i], cmd[i]
@@ -143,7 +159,7 @@ def run_chunk(k0, k1, n, x, xc, held, last, xs, hs, out, status, tk, ref, sample
         if abs(log[_L_DETJ]) <= controllers.DET_J_MIN:
             status[0] = SINGULAR
             return
-        if not np.all(np.isfinite(cmd)):
+        if not _all_finite(cmd):
             status[0] = BAD_COMMAND
             return
         if k == n:
@@ -153,11 +169,12 @@ def run_chunk(k0, k1, n, x, xc, held, last, xs, hs, out, status, tk, ref, sample
             uu[i] = cmd[i]
             uu[6 + i] = samples[k, i]
         if not slaves:
-            x_new = plant.rk4_step(t, x, uu, p, h, nsub)
-            if not np.all(np.isfinite(x_new)):
+            plant.rk4_into(t, x, uu, p, h, nsub, x_new, work)
+            if not _all_finite(x_new):
                 status[0] = DIVERGED
                 return
-            x[:] = x_new
+            for i in range(plant.NX):
+                x[i] = x_new[i]
             continue
         # Master/slave: the slaves run ns times per period; the observer sees their mean.
         for i in range(6):
@@ -171,11 +188,20 @@ def run_chunk(k0, k1, n, x, xc, held, last, xs, hs, out, status, tk, ref, sample
                     uu[i] = cj[i]
             for i in range(6):
                 last[i] += uu[i] / ns
-            x_new = plant.rk4_step(t + j * hs_dt, x, uu, p, hs_dt / nsub_s, nsub_s)
-            if not np.all(np.isfinite(x_new)):
+            plant.rk4_into(t + j * hs_dt, x, uu, p, hs_dt / nsub_s, nsub_s, x_new, work)
+            if not _all_finite(x_new):
                 status[0] = DIVERGED
                 return
-            x[:] = x_new
+            for i in range(plant.NX):
+                x[i] = x_new[i]
+
+
+def _all_finite(a: np.ndarray) -> bool:
+    """Whether every entry of the 1-D array ``a`` is finite (without a temporary array)."""
+    for i in range(a.shape[0]):
+        if not math.isfinite(a[i]):
+            return False
+    return True
 
 
 def slave_setpoints(sv, y, log, pid):
@@ -208,7 +234,9 @@ def write_row(row, t, refk, x, log, cmd, fd, taud, nsat, exact, p, pP):
     copied; otherwise the true errors are computed from ``x``.
     """
     L1, L2, L3 = p[plant.P_L1], p[plant.P_L2], p[plant.P_L3]
-    w = wheel_speeds(x[2], x[6:9], p[plant.P_L], p[plant.P_R])
+    S, C = wheel_directions(x[2])
+    qC, dqC = vec3(x, 0), vec3(x, 6)
+    w = wheel_speeds_t(S, C, dqC, p[plant.P_L], p[plant.P_R])
     row[_C_T] = t
     for j in range(_NLOG):
         row[_LOG_COLS[j]] = log[_LOG_IDX[j]]
@@ -225,10 +253,13 @@ def write_row(row, t, refk, x, log, cmd, fd, taud, nsat, exact, p, pP):
     # The true errors, from the plant's state; the controller's own are *_meas.  With
     # exact measurements (the model's link lengths are the plant's) they are the same.
     if not exact:
-        qE = q_WE(x[0:3], x[3:6], L1, L2, L3)
-        VE = V_WE(x[0:3], x[6:9], x[3:6], x[9:12], L1, L2, L3)
-        eo = tracking_error(refk[0:3], qE)
-        ep = posture_error(x[0:3], qE, pP)
+        X, Y, t123 = link_vectors(vec3(x, 3), L1, L2, L3)
+        pE = fk_local_t(X, Y, t123)
+        c, s = math.cos(x[2]), math.sin(x[2])
+        qE = q_WE_t(qC, c, s, pE)
+        VE = V_WE_t(dqC, c, s, pE, matvec3_t(jacobian_t(X, Y), vec3(x, 9)))
+        eo = tracking_error_t(vec3(refk, 0), qE, math.cos(qE[2]), math.sin(qE[2]))
+        ep = posture_error_t(qC, c, s, qE, pP)
         for i in range(3):
             row[_C_XE + i] = qE[i]
             row[_C_E1 + i] = eo[i]

@@ -36,10 +36,11 @@ import math
 import numpy as np
 
 from . import arm, platform
-from .linalg3 import matvec3
+from .linalg3 import array3, vec3
 
 __all__ = ["STATE_NAMES", "INPUT_NAMES", "PARAM_NAMES", "pack_params", "friction_forces",
-           "arm_disturbance", "plant_rhs", "rk4_step", "disturbance_vector"]
+           "arm_disturbance", "plant_rhs", "rk4_step", "disturbance_vector", "plant_rhs_into",
+           "rk4_into", "rk4_work", "friction_forces_t", "disturbance_vector_t", "arm_disturbance_t"]
 
 STATE_NAMES = ("X_C", "Y_C", "Phi_C", "theta1", "theta2", "theta3",
                "dX_C", "dY_C", "dPhi_C", "dtheta1", "dtheta2", "dtheta3",
@@ -87,99 +88,158 @@ def pack_params(robot, disturbance=None) -> np.ndarray:
     return p
 
 
-def friction_forces(x: np.ndarray, n: np.ndarray, p: np.ndarray):
-    """Wheel friction forces ``(f_M, f_A)`` in N for state ``x`` and held samples ``n`` (6,)."""
-    code = int(p[P_FRICTION])
-    fM = np.zeros(3)
-    fA = np.zeros(3)
-    if code == F_NONE:
-        return fM, fA
-    if code == F_RANDOM or code == F_BINARY:
-        for i in range(3):
-            fM[i] = p[P_FM] * n[i]
-            fA[i] = p[P_FA] * n[3 + i]
-    elif code == F_COULOMB:
-        vw = matvec3(platform.wheel_matrix(x[2], p[P_L]), x[6:9])
-        va = platform.axial_slip_velocity(x[2], x[6:9])
-        for i in range(3):
-            fM[i] = p[P_FM] * math.tanh(vw[i] / p[P_VSLIP])
-            fA[i] = p[P_FA] * math.tanh(va[i] / p[P_VSLIP])
-    elif code == F_SLIP:
-        vw = matvec3(platform.wheel_matrix(x[2], p[P_L]), x[6:9])
-        va = platform.axial_slip_velocity(x[2], x[6:9])
-        for i in range(3):
-            fM[i] = _clip(p[P_COUL] * p[P_FM] * math.tanh(vw[i] / p[P_VSLIP])
-                          + p[P_VISC] * vw[i] + p[P_RAND] * p[P_FM] * n[i], p[P_FM])
-            fA[i] = _clip(p[P_COUL] * p[P_FA] * math.tanh(va[i] / p[P_VSLIP])
-                          + p[P_VISC] * va[i] + p[P_RAND] * p[P_FA] * n[3 + i], p[P_FA])
-    elif code == F_CONSTANT:
-        fM[:] = p[P_FM]
-        fA[:] = p[P_FA]
-    if p[P_AXIAL] == 0.0:
-        fA[:] = 0.0
-    return fM, fA
-
-
 def _clip(v: float, lim: float) -> float:
     return lim if v > lim else (-lim if v < -lim else v)
 
 
+def _coulomb3(f_max: float, v, v_slip: float):
+    """``f_max tanh(v_i / v_slip)`` for a 3-tuple of slip velocities ``v`` (m/s), N."""
+    return (f_max * math.tanh(v[0] / v_slip), f_max * math.tanh(v[1] / v_slip),
+            f_max * math.tanh(v[2] / v_slip))
+
+
+def _slip3(c: float, f_max: float, v, v_slip: float, b: float, q: float, n):
+    """The ``slip`` model's force (omms.disturbance) for 3-tuples ``v`` (m/s) and ``n``, N."""
+    return (_clip(c * f_max * math.tanh(v[0] / v_slip) + b * v[0] + q * f_max * n[0], f_max),
+            _clip(c * f_max * math.tanh(v[1] / v_slip) + b * v[1] + q * f_max * n[1], f_max),
+            _clip(c * f_max * math.tanh(v[2] / v_slip) + b * v[2] + q * f_max * n[2], f_max))
+
+
+def friction_forces_t(S, C, dq_WC, n_M, n_A, p: np.ndarray):
+    """:func:`friction_forces` in tuple form (omms.linalg3).
+
+    ``S, C`` from omms.platform.wheel_directions at the state's heading, ``dq_WC``
+    the platform velocity (3-tuple, W), ``n_M, n_A`` the held samples (3-tuples).
+    """
+    code = int(p[P_FRICTION])
+    zero = (0.0, 0.0, 0.0)
+    fM = zero
+    fA = zero
+    if code == F_NONE:
+        return zero, zero
+    if code == F_RANDOM or code == F_BINARY:
+        fM = (p[P_FM] * n_M[0], p[P_FM] * n_M[1], p[P_FM] * n_M[2])
+        fA = (p[P_FA] * n_A[0], p[P_FA] * n_A[1], p[P_FA] * n_A[2])
+    elif code == F_COULOMB:
+        vw = platform.rim_speeds_t(S, C, p[P_L], dq_WC)
+        va = platform.axial_slip_velocity_t(S, C, dq_WC)
+        fM = _coulomb3(p[P_FM], vw, p[P_VSLIP])
+        fA = _coulomb3(p[P_FA], va, p[P_VSLIP])
+    elif code == F_SLIP:
+        vw = platform.rim_speeds_t(S, C, p[P_L], dq_WC)
+        va = platform.axial_slip_velocity_t(S, C, dq_WC)
+        fM = _slip3(p[P_COUL], p[P_FM], vw, p[P_VSLIP], p[P_VISC], p[P_RAND], n_M)
+        fA = _slip3(p[P_COUL], p[P_FA], va, p[P_VSLIP], p[P_VISC], p[P_RAND], n_A)
+    elif code == F_CONSTANT:
+        fM = (p[P_FM], p[P_FM], p[P_FM])
+        fA = (p[P_FA], p[P_FA], p[P_FA])
+    if p[P_AXIAL] == 0.0:
+        fA = zero
+    return fM, fA
+
+
+def friction_forces(x: np.ndarray, n: np.ndarray, p: np.ndarray):
+    """Wheel friction forces ``(f_M, f_A)`` in N for state ``x`` and held samples ``n`` (6,)."""
+    S, C = platform.wheel_directions(x[2])
+    fM, fA = friction_forces_t(S, C, vec3(x, 6), vec3(n, 0), vec3(n, 3), p)
+    return array3(fM), array3(fA)
+
+
+def disturbance_vector_t(x: np.ndarray, n_M, n_A, p: np.ndarray):
+    """:func:`disturbance_vector` as a 3-tuple; ``n_M, n_A`` the held samples (3-tuples)."""
+    S, C = platform.wheel_directions(x[2])
+    fM, fA = friction_forces_t(S, C, vec3(x, 6), n_M, n_A, p)
+    return platform.friction_disturbance_t(S, C, fM, fA, p[P_L])
+
+
 def disturbance_vector(x: np.ndarray, n: np.ndarray, p: np.ndarray) -> np.ndarray:
     """The true friction disturbance ``f_d`` of Eq. 14 (N, N, N m) at state ``x``."""
-    fM, fA = friction_forces(x, n, p)
-    return platform.friction_disturbance(x[2], fM, fA, p[P_L])
+    return array3(disturbance_vector_t(x, vec3(n, 0), vec3(n, 3), p))
+
+
+def arm_disturbance_t(t: float, p: np.ndarray):
+    """:func:`arm_disturbance` as a 3-tuple, N m."""
+    w = p[P_TAUW]
+    s, c = math.sin(w * t), math.cos(w * t)
+    return (p[P_TAU1] * s, p[P_TAU2] * s, p[P_TAU3] * c)
 
 
 def arm_disturbance(t: float, p: np.ndarray) -> np.ndarray:
     """``tau_1d(t) = [a1 sin(w t), a2 sin(w t), a3 cos(w t)]`` in N m (Section 5.1)."""
-    w = p[P_TAUW]
-    s, c = math.sin(w * t), math.cos(w * t)
-    return np.array([p[P_TAU1] * s, p[P_TAU2] * s, p[P_TAU3] * c])
+    return array3(arm_disturbance_t(t, p))
 
 
-def plant_rhs(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """State derivative ``dx/dt`` of the OMMS (Eqs. 12 and 18).
+def plant_rhs_into(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray,
+                   dx: np.ndarray) -> None:
+    """State derivative ``dx/dt`` of the OMMS (Eqs. 12 and 18), written into ``dx`` (NX,).
 
     The platform and arm are decoupled, as in the paper's models: the arm's
     reaction on the platform is part of what the paper calls disturbance.
+    Scalar code: it allocates nothing, and the heading's sines and cosines are
+    computed once for friction, dynamics and wheel speeds.
     """
-    fd = disturbance_vector(x, u[6:12], p)
-    ddq = platform.platform_acceleration(x[2], x[6:9], u[0:3], fd, p[P_M], p[P_I], p[P_L],
-                                         p[P_ALPHA], p[P_BETA])
-    tau = arm_disturbance(t, p)
+    L = p[P_L]
+    S, C = platform.wheel_directions(x[2])
+    dq = vec3(x, 6)
+    fM, fA = friction_forces_t(S, C, dq, vec3(u, 6), vec3(u, 9), p)
+    fd = platform.friction_disturbance_t(S, C, fM, fA, L)
+    ddq = platform.platform_acceleration_t(S, C, dq, vec3(u, 0), fd, p[P_M], p[P_I], L,
+                                           p[P_ALPHA], p[P_BETA])
+    taud = arm_disturbance_t(t, p)
+    tau = (u[3] - taud[0], u[4] - taud[1], u[5] - taud[2])
+    ddth = arm.joint_accelerations_t(vec3(x, 3), vec3(x, 9), tau, p[P_M1], p[P_M2], p[P_M3],
+                                     p[P_L1], p[P_L2], p[P_L3], p[P_G], p[P_PRINTED] != 0.0)
+    w = platform.wheel_speeds_t(S, C, dq, L, p[P_R])
+    for i in range(6):
+        dx[i] = x[6 + i]
     for i in range(3):
-        tau[i] = u[3 + i] - tau[i]
-    ddth = arm.joint_accelerations(x[3:6], x[9:12], tau, p[P_M1], p[P_M2], p[P_M3],
-                                   p[P_L1], p[P_L2], p[P_L3], p[P_G], p[P_PRINTED] != 0.0)
+        dx[6 + i] = ddq[i]
+        dx[9 + i] = ddth[i]
+        dx[12 + i] = w[i]
+
+
+def plant_rhs(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """State derivative ``dx/dt`` of the OMMS (Eqs. 12 and 18), see :func:`plant_rhs_into`."""
     dx = np.empty(NX)
-    dx[0:6] = x[6:12]
-    dx[6:9] = ddq
-    dx[9:12] = ddth
-    dx[12:15] = platform.wheel_speeds(x[2], x[6:9], p[P_L], p[P_R])
+    plant_rhs_into(t, x, u, p, dx)
     return dx
+
+
+def rk4_work() -> np.ndarray:
+    """Scratch space for :func:`rk4_into`: a ``(5, NX)`` array."""
+    return np.empty((5, NX))
+
+
+def rk4_into(t: float, x0: np.ndarray, u: np.ndarray, p: np.ndarray, h: float, n_sub: int,
+             x: np.ndarray, work: np.ndarray) -> None:
+    """:func:`rk4_step` without allocation: the result goes to ``x`` (NX,).
+
+    ``work`` is scratch from :func:`rk4_work`; ``x`` may be ``x0`` itself.
+    """
+    k1, k2, k3, k4, xs = work[0], work[1], work[2], work[3], work[4]
+    for i in range(NX):
+        x[i] = x0[i]
+    hh = 0.5 * h
+    h6 = h / 6.0
+    for k in range(n_sub):
+        tk = t + k * h
+        plant_rhs_into(tk, x, u, p, k1)
+        for i in range(NX):
+            xs[i] = x[i] + hh * k1[i]
+        plant_rhs_into(tk + hh, xs, u, p, k2)
+        for i in range(NX):
+            xs[i] = x[i] + hh * k2[i]
+        plant_rhs_into(tk + hh, xs, u, p, k3)
+        for i in range(NX):
+            xs[i] = x[i] + h * k3[i]
+        plant_rhs_into(tk + h, xs, u, p, k4)
+        for i in range(NX):
+            x[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
 def rk4_step(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, h: float,
              n_sub: int) -> np.ndarray:
     """Advance ``x`` by ``n_sub`` classical Runge-Kutta steps of size ``h`` (s) with ``u`` held."""
-    # Written out element by element: the stage arithmetic of small arrays would
-    # otherwise allocate a temporary per operation (see benchmarks/README.md).
-    x = x.copy()
-    xs = np.empty(NX)
-    hh = 0.5 * h
-    h6 = h / 6.0
-    for k in range(n_sub):
-        tk = t + k * h
-        k1 = plant_rhs(tk, x, u, p)
-        for i in range(NX):
-            xs[i] = x[i] + hh * k1[i]
-        k2 = plant_rhs(tk + hh, xs, u, p)
-        for i in range(NX):
-            xs[i] = x[i] + hh * k2[i]
-        k3 = plant_rhs(tk + hh, xs, u, p)
-        for i in range(NX):
-            xs[i] = x[i] + h * k3[i]
-        k4 = plant_rhs(tk + h, xs, u, p)
-        for i in range(NX):
-            x[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    return x
+    out = np.empty(NX)
+    rk4_into(t, x, u, p, h, n_sub, out, rk4_work())
+    return out

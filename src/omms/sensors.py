@@ -40,8 +40,8 @@ from .joint_sensors import JointSensorSpec, encoder_count, joint_pots_read
 from .platform import wheel_matrix_inverse
 from .velocity_estimation import VelocityEstimatorSpec, odometry_step, rate_estimator_step
 
-__all__ = ["MEASUREMENT_NAMES", "SensorSpec", "ideal_measurement", "hardware_measurement",
-           "sensor_setup", "XS_ROWS"]
+__all__ = ["MEASUREMENT_NAMES", "SensorSpec", "ideal_measurement", "ideal_measurement_into",
+           "hardware_measurement", "sensor_setup", "XS_ROWS"]
 
 MEASUREMENT_NAMES = ("X_C", "Y_C", "Phi_C", "dX_C", "dY_C", "dPhi_C",
                      "theta1", "theta2", "theta3", "dtheta1", "dtheta2", "dtheta3")
@@ -75,11 +75,17 @@ XS_ROWS = 11
 def ideal_measurement(x: np.ndarray) -> np.ndarray:
     """Exact measurement ``y`` of plant state ``x`` (see omms.plant for its layout)."""
     y = np.empty(12)
-    y[0:3] = x[0:3]
-    y[3:6] = x[6:9]
-    y[6:9] = x[3:6]
-    y[9:12] = x[9:12]
+    ideal_measurement_into(x, y)
     return y
+
+
+def ideal_measurement_into(x: np.ndarray, y: np.ndarray) -> None:
+    """:func:`ideal_measurement` written into ``y`` (12,)."""
+    for i in range(3):
+        y[i] = x[i]
+        y[3 + i] = x[6 + i]
+        y[6 + i] = x[3 + i]
+        y[9 + i] = x[9 + i]
 
 
 def sensor_setup(spec: SensorSpec, x0: np.ndarray, T: float, rng: np.random.Generator):
