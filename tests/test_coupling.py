@@ -46,8 +46,8 @@ def test_arm_on_a_moving_base_matches_mujoco():
         V_fixed = arm.coriolis_derived(th, dth, a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
         V_moving = arm.coriolis_derived(th, dth + np.array([w, 0, 0]), a.m1, a.m2, a.m3, a.L1,
                                         a.L2, a.L3)
-        tau = M1 @ ddth + V_fixed + coupling.base_motion_torques(M1, V_moving, V_fixed, phi, th,
-                                                                 dw, a_C, coef)
+        tau = M1 @ ddth + V_fixed + np.array(coupling.base_motion_torques(
+            tuple(M1.ravel()), V_moving, V_fixed, phi, th, dw, a_C[0], a_C[1], coef))
         assert np.allclose(f[arm_v], tau, atol=2e-5)
         # The platform's own inertia, from MuJoCo's bodies (all but the links), about C.
         links = {m.body(f"link{i}").id for i in (1, 2, 3)}
@@ -60,7 +60,8 @@ def test_arm_on_a_moving_base_matches_mujoco():
             r = d.xipos[b] - C
             mp += m.body_mass[b]
             Ip += (R @ np.diag(m.body_inertia[b]) @ R.T)[2, 2] + m.body_mass[b] * (r[0] ** 2 + r[1] ** 2)
-        push = coupling.arm_reaction(phi, th, w, dth, dw, ddth, a_C, f[arm_v[0]], coef, m_arm)
+        push = coupling.arm_reaction(phi, th, w, dth, dw, ddth, a_C[0], a_C[1], f[arm_v[0]], coef,
+                                     m_arm)
         # Platform: its own inertia (centripetal terms vanish, C is its centre of mass) plus
         # the arm's push; MuJoCo's base rows are the world force and the body-z torque.
         assert np.allclose(f[0:2], mp * a_C + push[0:2], atol=1e-6)
@@ -74,8 +75,8 @@ def test_a_still_base_adds_nothing():
     th = np.array([0.7, 1.4, -0.6])
     M1 = arm.mass_matrix_derived(th, a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
     V = arm.coriolis_derived(th, np.array([0.2, -0.1, 0.3]), a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
-    assert np.allclose(coupling.base_motion_torques(M1, V, V, 0.3, th, 0.0, np.zeros(2), coef),
-                       0.0)
+    assert np.allclose(coupling.base_motion_torques(tuple(M1.ravel()), V, V, 0.3, th, 0.0, 0.0,
+                                                   0.0, coef), 0.0)
     # The arm's moment coefficients put its centre of mass where the point masses are.
     p1 = 0.5 * a.L1 * np.array([math.cos(0.7), math.sin(0.7)])
     assert coef[2] == pytest.approx(a.m3 * a.L3 / 2) and p1[0] != 0.0

@@ -27,96 +27,84 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 __all__ = ["moment_coefficients", "base_motion_torques", "arm_reaction"]
 
 
-def moment_coefficients(m1: float, m2: float, m3: float, L1: float, L2: float,
-                        L3: float) -> np.ndarray:
-    """``a_k`` (kg m) of the arm's first mass moment ``c = sum a_k u(psi_k)``.
+def moment_coefficients(m1: float, m2: float, m3: float, L1: float, L2: float, L3: float):
+    """``(a_1, a_2, a_3)`` (kg m) of the arm's first mass moment ``c = sum a_k u(psi_k)``.
 
     Point masses at the link centres (assumption 2): link k's centre and every
     mass beyond it ride on link k.
     """
-    out = np.empty(3)
-    out[0] = L1 * (0.5 * m1 + m2 + m3)
-    out[1] = L2 * (0.5 * m2 + m3)
-    out[2] = L3 * 0.5 * m3
-    return out
+    return (L1 * (0.5 * m1 + m2 + m3), L2 * (0.5 * m2 + m3), L3 * 0.5 * m3)
 
 
-def base_motion_torques(M1: np.ndarray, V1_moving: np.ndarray, V1_fixed: np.ndarray,
-                        phi: float, theta: np.ndarray, dd_phi: float, a_C: np.ndarray,
-                        coef: np.ndarray) -> np.ndarray:
-    """Joint torques (N m) the platform's motion puts on the arm (to be supplied by the motors).
+def base_motion_torques(M1, V1_moving, V1_fixed, phi: float, theta, dd_phi: float,
+                        ax: float, ay: float, coef):
+    """Joint torques (N m) the platform's motion puts on the arm (for the motors to supply).
 
     Parameters
     ----------
-    M1 : (3, 3) array
-        The arm's inertia matrix at ``theta`` (kg m^2).
-    V1_moving, V1_fixed : (3,) arrays
+    M1 : 9-tuple
+        The arm's inertia matrix at ``theta``, row-major (kg m^2; omms.arm.mass_matrix_t).
+    V1_moving, V1_fixed : 3-tuples
         ``V1(theta, dtheta + e1 dPhi_C)`` and ``V1(theta, dtheta)`` (N m).
     phi : float
         Platform heading Phi_C, rad.
-    theta : (3,) array
+    theta : 3-tuple or (3,) array
         Joint angles, rad.
     dd_phi : float
         Platform angular acceleration, rad/s^2.
-    a_C : (2,) array
+    ax, ay : float
         Acceleration of C in the world frame, m/s^2.
-    coef : (3,) array
+    coef : 3-tuple
         From :func:`moment_coefficients`.
 
     Returns
     -------
-    (3,) array
+    3-tuple
         ``M1 e1 ddPhi_C + V1_moving - V1_fixed + Jc^T a_C``, the terms that the
         paper's Eq. 18 leaves out.
     """
-    out = np.empty(3)
-    psi = phi
-    # Projections of a_C on u_perp(psi_k), link by link.
-    proj = np.empty(3)
-    for k in range(3):
-        psi += theta[k]
-        proj[k] = coef[k] * (-math.sin(psi) * a_C[0] + math.cos(psi) * a_C[1])
-    for j in range(3):
-        jc = 0.0
-        for k in range(j, 3):
-            jc += proj[k]
-        out[j] = M1[j, 0] * dd_phi + V1_moving[j] - V1_fixed[j] + jc
-    return out
+    # Projections of a_C on u_perp(psi_k), link by link; Jc^T a_C sums them from j on.
+    psi1 = phi + theta[0]
+    psi2 = psi1 + theta[1]
+    psi3 = psi2 + theta[2]
+    p1 = coef[0] * (-math.sin(psi1) * ax + math.cos(psi1) * ay)
+    p2 = coef[1] * (-math.sin(psi2) * ax + math.cos(psi2) * ay)
+    p3 = coef[2] * (-math.sin(psi3) * ax + math.cos(psi3) * ay)
+    return (M1[0] * dd_phi + V1_moving[0] - V1_fixed[0] + p1 + p2 + p3,
+            M1[3] * dd_phi + V1_moving[1] - V1_fixed[1] + p2 + p3,
+            M1[6] * dd_phi + V1_moving[2] - V1_fixed[2] + p3)
 
 
-def arm_reaction(phi: float, theta: np.ndarray, d_phi: float, dtheta: np.ndarray,
-                 dd_phi: float, ddtheta: np.ndarray, a_C: np.ndarray, tau1: float,
-                 coef: np.ndarray, m_arm: float) -> np.ndarray:
+def arm_reaction(phi: float, theta, d_phi: float, dtheta, dd_phi: float, ddtheta, ax: float,
+                 ay: float, tau1: float, coef, m_arm: float):
     """The arm's push on the platform as an Eq. 14-style disturbance ``f_d`` (N, N, N m).
 
     Parameters
     ----------
     phi, d_phi, dd_phi : float
         Platform heading (rad), its rate (rad/s) and acceleration (rad/s^2).
-    theta, dtheta, ddtheta : (3,) arrays
+    theta, dtheta, ddtheta : 3-tuples or (3,) arrays
         Joint angles (rad), rates (rad/s) and accelerations (rad/s^2).
-    a_C : (2,) array
+    ax, ay : float
         Acceleration of C, world frame, m/s^2.
     tau1 : float
         Joint 1's motor torque, N m (it reacts on the platform about the vertical).
-    coef : (3,) array
+    coef : 3-tuple
         From :func:`moment_coefficients`.
     m_arm : float
         The arm's mass, kg.
 
     Returns
     -------
-    (3,) array
-        ``[F_x, F_y, tau1]`` in W: ``F = dd c + m_arm a_C``, the force the
+    3-tuple
+        ``(F_x, F_y, tau1)`` in W: ``F = dd c + m_arm a_C``, the force the
         platform must supply at the hinge, and the motor's reaction.
     """
-    fx = m_arm * a_C[0]
-    fy = m_arm * a_C[1]
+    fx = m_arm * ax
+    fy = m_arm * ay
     psi, w, dw = phi, d_phi, dd_phi
     for k in range(3):
         psi += theta[k]
@@ -126,6 +114,4 @@ def arm_reaction(phi: float, theta: np.ndarray, d_phi: float, dtheta: np.ndarray
         # d^2/dt^2 of a_k u(psi_k) = a_k (dw u_perp - w^2 u)
         fx += coef[k] * (-dw * s - w * w * c)
         fy += coef[k] * (dw * c - w * w * s)
-    out = np.empty(3)
-    out[0], out[1], out[2] = fx, fy, tau1
-    return out
+    return (fx, fy, tau1)
