@@ -30,6 +30,9 @@ __all__ = ["fk_local", "jacobian", "jacobian_det", "mass_matrix", "coriolis", "g
            "fk_local_t", "jacobian_t", "joint_trig", "mass_matrix_t", "coriolis_t", "gravity_t",
            "joint_accelerations_t"]
 
+#: Inlined into its callers by the compiled engine (omms.engine): the plant's right-hand side.
+INLINE = ("joint_accelerations_t",)
+
 # Tuple forms (omms.linalg3) do the work and allocate nothing; the array forms
 # call them.  Angles enter through link_vectors (kinematics) and joint_trig
 # (dynamics), so a caller that needs several quantities computes them once.

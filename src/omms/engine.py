@@ -13,10 +13,15 @@
 
 Select one with the scenario's ``engine`` key (``--set engine=reference``).
 
+A kernel module may name in ``INLINE`` (a tuple of function names) functions that
+numba should inline into their callers (``inline="always"``): the plant's
+right-hand side and what it calls, evaluated 16 times per control step, whose
+calls pass some 50 numbers each.
+
 Numba's on-disk cache does not notice when a *called* function changes in
 another file, so omms keeps the compiled kernels in a cache folder named by a
-hash of all kernel sources and the numba version: any edit to any kernel
-starts a fresh cache.  The folder is ``$OMMS_CACHE_DIR`` or
+hash of all kernel sources, this module's and the numba version: any edit to any
+kernel starts a fresh cache.  The folder is ``$OMMS_CACHE_DIR`` or
 ``~/.cache/omms/numba``.
 """
 from __future__ import annotations
@@ -54,6 +59,8 @@ def get(name: str) -> types.ModuleType:
 def cache_dir(modules, numba_version: str, tag: str = "") -> str:
     """Cache folder for the compiled kernels of ``modules`` (see the module docstring)."""
     h = hashlib.sha256(numba_version.encode())
+    with open(__file__, "rb") as fh:  # how they are compiled
+        h.update(fh.read())
     for mod in modules:
         with open(mod.__file__, "rb") as fh:
             h.update(fh.read())
@@ -64,6 +71,8 @@ def cache_dir(modules, numba_version: str, tag: str = "") -> str:
 
 def compile_modules(modules, tag: str = "") -> list[types.ModuleType]:
     """Compiled twins of ``modules``: every function defined there wrapped in ``numba.njit``.
+
+    Functions a module names in ``INLINE`` are inlined into their callers (module docstring).
 
     References between the modules, by name or through a module attribute, are re-pointed
     at the twins. The modules must be listed after the ones they call. ``tag`` prefixes
@@ -81,6 +90,7 @@ def compile_modules(modules, tag: str = "") -> list[types.ModuleType]:
     try:
         for mod in modules:
             ns = dict(mod.__dict__)
+            inline = getattr(mod, "INLINE", ())
             for key, val in list(ns.items()):
                 if isinstance(val, types.FunctionType) and val.__module__ == mod.__name__:
                     clone = types.FunctionType(val.__code__, ns, val.__name__, val.__defaults__,
@@ -88,7 +98,8 @@ def compile_modules(modules, tag: str = "") -> list[types.ModuleType]:
                     clone.__qualname__ = val.__qualname__
                     clone.__module__ = val.__module__
                     clone.__doc__ = val.__doc__
-                    disp = numba.njit(cache=True)(clone)
+                    opts = {"inline": "always"} if key in inline else {}
+                    disp = numba.njit(cache=True, **opts)(clone)
                     compiled[id(val)] = disp
                     ns[key] = disp
             twins[mod] = types.ModuleType(f"{mod.__name__}_compiled")

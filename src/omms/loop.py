@@ -17,7 +17,7 @@ from . import controllers, plant
 from .actuators import saturate
 from .arm import fk_local_t, jacobian_t, link_vectors
 from .hierarchy import HP_ON, HP_STEPS, slave_step
-from .endeffector import V_WE_t, posture_error_t, q_WE_t, target_point_local, tracking_error_t
+from .endeffector import V_WE_t, posture_error_t, q_WE_t, target_point_local_t, tracking_error_t
 from .linalg3 import matvec3_t, put3, row3, vec3
 from .platform import wheel_directions, wheel_speeds_t
 from .sensors import SP_MODE, hardware_measurement, ideal_measurement_into
@@ -99,8 +99,10 @@ def run_chunk(k0, k1, n, x, xc, held, last, xs, hs, out, status, tk, ref, sample
     """
     h = T / nsub
     known = opts[controllers.O_DIST] == controllers.D_KNOWN
-    pP = target_point_local(gains[controllers.G_THD], p[plant.P_L1], p[plant.P_L2],
-                            p[plant.P_L3])
+    pP = target_point_local_t(row3(gains, controllers.G_THD), p[plant.P_L1], p[plant.P_L2],
+                              p[plant.P_L3])
+    # The parameters as tuples: passed by value, they need no reference counting.
+    pt, mpt = plant.params_t(p), plant.params_t(mp)
     hardware = sp[SP_MODE] > 0.5
     slaves = hp[HP_ON] > 0.5
     pid = opts[controllers.O_KIND] == controllers.K_PID
@@ -119,21 +121,19 @@ def run_chunk(k0, k1, n, x, xc, held, last, xs, hs, out, status, tk, ref, sample
     cmd = np.zeros(6)
     xc_new = np.zeros(controllers.NXC)
     log = np.zeros(len(controllers.LOG_NAMES))
-    x_new = np.zeros(plant.NX)
-    work = plant.rk4_work()
     for k in range(k0, k1):
         t = tk[k]
         if hardware:
             y = hardware_measurement(x, xs, sp, mp[plant.P_L], mp[plant.P_R])
         else:
             ideal_measurement_into(x, y)
-        put3(fd, 0, plant.disturbance_vector_t(x, row3(samples, k, 0), row3(samples, k, 3), p))
-        put3(taud, 0, plant.arm_disturbance_t(t, p))
+        put3(fd, 0, plant.disturbance_vector_t(x, row3(samples, k, 0), row3(samples, k, 3), pt))
+        put3(taud, 0, plant.arm_disturbance_t(t, pt))
         if known:
             for i in range(3):
                 d_known[i] = taud[i]
                 d_known[3 + i] = fd[i]
-        controllers.paper_step_into(y, ref[k], d_known, last, xc, mp, gains, opts, T, cmd,
+        controllers.paper_step_into(y, ref[k], d_known, last, xc, mpt, gains, opts, T, cmd,
                                     xc_new, log)
         for i in range(controllers.NXC):
             xc[i] = xc_new[i]
@@ -154,7 +154,7 @@ def run_chunk(k0, k1, n, x, xc, held, last, xs, hs, out, status, tk, ref, sample
         nsat = saturate(cmd, act, last[6:12])
         for i in range(6):
             last[i] = cmd[i]
-        write_row(out[k], t, ref[k], x, log, cmd, fd, taud, nsat, not hardware, p, pP)
+        write_row(out[k], t, ref[k], x, log, cmd, fd, taud, nsat, not hardware, pt, pP)
         status[1] = k
         if abs(log[_L_DETJ]) <= controllers.DET_J_MIN:
             status[0] = SINGULAR
@@ -169,7 +169,7 @@ def run_chunk(k0, k1, n, x, xc, held, last, xs, hs, out, status, tk, ref, sample
             uu[i] = cmd[i]
             uu[6 + i] = samples[k, i]
         if not slaves:
-            plant.rk4_into(t, x, uu, p, h, nsub, x_new, work)
+            x_new = plant.rk4_t(t, plant.state_t(x), plant.input_t(uu), pt, h, nsub)
             if not _all_finite(x_new):
                 status[0] = DIVERGED
                 return
@@ -188,7 +188,8 @@ def run_chunk(k0, k1, n, x, xc, held, last, xs, hs, out, status, tk, ref, sample
                     uu[i] = cj[i]
             for i in range(6):
                 last[i] += uu[i] / ns
-            plant.rk4_into(t + j * hs_dt, x, uu, p, hs_dt / nsub_s, nsub_s, x_new, work)
+            x_new = plant.rk4_t(t + j * hs_dt, plant.state_t(x), plant.input_t(uu), pt,
+                                hs_dt / nsub_s, nsub_s)
             if not _all_finite(x_new):
                 status[0] = DIVERGED
                 return
@@ -196,9 +197,9 @@ def run_chunk(k0, k1, n, x, xc, held, last, xs, hs, out, status, tk, ref, sample
                 x[i] = x_new[i]
 
 
-def _all_finite(a: np.ndarray) -> bool:
-    """Whether every entry of the 1-D array ``a`` is finite (without a temporary array)."""
-    for i in range(a.shape[0]):
+def _all_finite(a) -> bool:
+    """Whether every entry of the 1-D array or tuple ``a`` is finite (without a temporary)."""
+    for i in range(len(a)):
         if not math.isfinite(a[i]):
             return False
     return True

@@ -40,7 +40,8 @@ from .linalg3 import array3, vec3
 
 __all__ = ["STATE_NAMES", "INPUT_NAMES", "PARAM_NAMES", "pack_params", "friction_forces",
            "arm_disturbance", "plant_rhs", "rk4_step", "disturbance_vector", "plant_rhs_into",
-           "rk4_into", "rk4_work", "friction_forces_t", "disturbance_vector_t", "arm_disturbance_t"]
+           "rk4_into", "rk4_t", "plant_rhs_t", "state_t", "input_t", "params_t",
+           "friction_forces_t", "disturbance_vector_t", "arm_disturbance_t"]
 
 STATE_NAMES = ("X_C", "Y_C", "Phi_C", "theta1", "theta2", "theta3",
                "dX_C", "dY_C", "dPhi_C", "dtheta1", "dtheta2", "dtheta3",
@@ -55,6 +56,10 @@ PARAM_NAMES = ("m", "I", "L", "r", "alpha", "beta", "L1", "L2", "L3", "m1", "m2"
 (P_M, P_I, P_L, P_R, P_ALPHA, P_BETA, P_L1, P_L2, P_L3, P_M1, P_M2, P_M3, P_G, P_PRINTED,
  P_FRICTION, P_FM, P_FA, P_AXIAL, P_VSLIP, P_TAU1, P_TAU2, P_TAU3, P_TAUW, P_COUL, P_VISC,
  P_RAND) = range(len(PARAM_NAMES))
+
+#: Inlined into their callers by the compiled engine (omms.engine): rk4_t evaluates the
+#: right-hand side four times per step, and the calls would cost a tenth of its time.
+INLINE = ("plant_rhs_t", "friction_forces_t")
 
 # Friction model codes, in the order of omms.disturbance.FRICTION_MODELS.
 F_NONE, F_RANDOM, F_BINARY, F_COULOMB, F_CONSTANT, F_SLIP = range(6)
@@ -169,14 +174,14 @@ def arm_disturbance(t: float, p: np.ndarray) -> np.ndarray:
     return array3(arm_disturbance_t(t, p))
 
 
-def plant_rhs_into(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray,
-                   dx: np.ndarray) -> None:
-    """State derivative ``dx/dt`` of the OMMS (Eqs. 12 and 18), written into ``dx`` (NX,).
+def plant_rhs_t(t: float, x, u, p):
+    """State derivative ``dx/dt`` of the OMMS (Eqs. 12 and 18) as an NX-tuple.
 
     The platform and arm are decoupled, as in the paper's models: the arm's
     reaction on the platform is part of what the paper calls disturbance.
-    Scalar code: it allocates nothing, and the heading's sines and cosines are
-    computed once for friction, dynamics and wheel speeds.
+    ``x``, ``u`` and ``p`` may be arrays or tuples (:func:`state_t`, :func:`input_t`,
+    :func:`params_t`).  Scalar code: it allocates nothing, and the heading's sines
+    and cosines are computed once for friction, dynamics and wheel speeds.
     """
     L = p[P_L]
     S, C = platform.wheel_directions(x[2])
@@ -190,56 +195,85 @@ def plant_rhs_into(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray,
     ddth = arm.joint_accelerations_t(vec3(x, 3), vec3(x, 9), tau, p[P_M1], p[P_M2], p[P_M3],
                                      p[P_L1], p[P_L2], p[P_L3], p[P_G], p[P_PRINTED] != 0.0)
     w = platform.wheel_speeds_t(S, C, dq, L, p[P_R])
-    for i in range(6):
-        dx[i] = x[6 + i]
-    for i in range(3):
-        dx[6 + i] = ddq[i]
-        dx[9 + i] = ddth[i]
-        dx[12 + i] = w[i]
+    return (x[6], x[7], x[8], x[9], x[10], x[11], ddq[0], ddq[1], ddq[2],
+            ddth[0], ddth[1], ddth[2], w[0], w[1], w[2])
+
+
+def plant_rhs_into(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray,
+                   dx: np.ndarray) -> None:
+    """:func:`plant_rhs_t` written into ``dx`` (NX,)."""
+    f = plant_rhs_t(t, x, u, p)
+    for i in range(NX):
+        dx[i] = f[i]
 
 
 def plant_rhs(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """State derivative ``dx/dt`` of the OMMS (Eqs. 12 and 18), see :func:`plant_rhs_into`."""
+    """State derivative ``dx/dt`` of the OMMS (Eqs. 12 and 18), see :func:`plant_rhs_t`."""
     dx = np.empty(NX)
     plant_rhs_into(t, x, u, p, dx)
     return dx
 
 
-def rk4_work() -> np.ndarray:
-    """Scratch space for :func:`rk4_into`: a ``(5, NX)`` array."""
-    return np.empty((5, NX))
+# Tuples instead of arrays in the integrator: compiled code passes them by value, so
+# the right-hand side's calls need no reference counting of arrays (the atomic
+# counter updates would otherwise cost a third of the integration).
+
+def state_t(x: np.ndarray):
+    """A plant state (NX,) as a tuple."""
+    return (x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11],
+            x[12], x[13], x[14])
 
 
-def rk4_into(t: float, x0: np.ndarray, u: np.ndarray, p: np.ndarray, h: float, n_sub: int,
-             x: np.ndarray, work: np.ndarray) -> None:
-    """:func:`rk4_step` without allocation: the result goes to ``x`` (NX,).
+def input_t(u: np.ndarray):
+    """A plant input (12,) as a tuple."""
+    return (u[0], u[1], u[2], u[3], u[4], u[5], u[6], u[7], u[8], u[9], u[10], u[11])
 
-    ``work`` is scratch from :func:`rk4_work`; ``x`` may be ``x0`` itself.
-    """
-    k1, k2, k3, k4, xs = work[0], work[1], work[2], work[3], work[4]
-    for i in range(NX):
-        x[i] = x0[i]
+
+def params_t(p: np.ndarray):
+    """A parameter vector (:func:`pack_params`) as a tuple."""
+    return (p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12],
+            p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22], p[23],
+            p[24], p[25])
+
+
+def _axpy(x, s: float, k):
+    """``x + s k`` for NX-tuples."""
+    return (x[0] + s * k[0], x[1] + s * k[1], x[2] + s * k[2], x[3] + s * k[3],
+            x[4] + s * k[4], x[5] + s * k[5], x[6] + s * k[6], x[7] + s * k[7],
+            x[8] + s * k[8], x[9] + s * k[9], x[10] + s * k[10], x[11] + s * k[11],
+            x[12] + s * k[12], x[13] + s * k[13], x[14] + s * k[14])
+
+
+def _rk4_slope(k1, k2, k3, k4):
+    """``k1 + 2 k2 + 2 k3 + k4`` for NX-tuples, summed left to right (6 x the mean slope)."""
+    return _axpy(_axpy(_axpy(k1, 2.0, k2), 2.0, k3), 1.0, k4)
+
+
+def rk4_t(t: float, x, u, p, h: float, n_sub: int):
+    """:func:`rk4_step` on tuples (:func:`state_t`, :func:`input_t`, :func:`params_t`)."""
     hh = 0.5 * h
     h6 = h / 6.0
     for k in range(n_sub):
         tk = t + k * h
-        plant_rhs_into(tk, x, u, p, k1)
-        for i in range(NX):
-            xs[i] = x[i] + hh * k1[i]
-        plant_rhs_into(tk + hh, xs, u, p, k2)
-        for i in range(NX):
-            xs[i] = x[i] + hh * k2[i]
-        plant_rhs_into(tk + hh, xs, u, p, k3)
-        for i in range(NX):
-            xs[i] = x[i] + h * k3[i]
-        plant_rhs_into(tk + h, xs, u, p, k4)
-        for i in range(NX):
-            x[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        k1 = plant_rhs_t(tk, x, u, p)
+        k2 = plant_rhs_t(tk + hh, _axpy(x, hh, k1), u, p)
+        k3 = plant_rhs_t(tk + hh, _axpy(x, hh, k2), u, p)
+        k4 = plant_rhs_t(tk + h, _axpy(x, h, k3), u, p)
+        x = _axpy(x, h6, _rk4_slope(k1, k2, k3, k4))
+    return x
+
+
+def rk4_into(t: float, x0: np.ndarray, u: np.ndarray, p: np.ndarray, h: float, n_sub: int,
+             x: np.ndarray) -> None:
+    """:func:`rk4_step` without allocation: the result goes to ``x`` (NX,), which may be ``x0``."""
+    xt = rk4_t(t, state_t(x0), input_t(u), params_t(p), h, n_sub)
+    for i in range(NX):
+        x[i] = xt[i]
 
 
 def rk4_step(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray, h: float,
              n_sub: int) -> np.ndarray:
     """Advance ``x`` by ``n_sub`` classical Runge-Kutta steps of size ``h`` (s) with ``u`` held."""
     out = np.empty(NX)
-    rk4_into(t, x, u, p, h, n_sub, out, rk4_work())
+    rk4_into(t, x, u, p, h, n_sub, out)
     return out
