@@ -84,10 +84,12 @@ def joint_trig(theta):
     """``(c2, c3, c23, s2, s3, s23)``: cosines and sines of theta2, theta3 and theta2 + theta3.
 
     The inertia matrix and the Coriolis terms depend on the joint angles only through these.
+    Two sines and cosines; those of theta2 + theta3 by the angle-sum formulas (equal
+    to the direct ones within rounding, and a third cheaper in the plant).
     """
-    t23 = theta[1] + theta[2]
-    return (math.cos(theta[1]), math.cos(theta[2]), math.cos(t23),
-            math.sin(theta[1]), math.sin(theta[2]), math.sin(t23))
+    c2, s2 = math.cos(theta[1]), math.sin(theta[1])
+    c3, s3 = math.cos(theta[2]), math.sin(theta[2])
+    return (c2, c3, c2 * c3 - s2 * s3, s2, s3, s2 * c3 + c2 * s3)
 
 
 def _derived_coefficients(m1, m2, m3, L1, L2, L3):

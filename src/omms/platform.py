@@ -27,6 +27,8 @@ __all__ = ["WHEEL_ANGLES", "wheel_matrix", "wheel_matrix_inverse", "wheel_speeds
 
 #: Wheel mounting angles a_i in the platform frame, rad (Eq. 2).
 WHEEL_ANGLES = (0.0, 2.0 * math.pi / 3.0, 4.0 * math.pi / 3.0)
+_S1, _C1 = math.sin(WHEEL_ANGLES[1]), math.cos(WHEEL_ANGLES[1])
+_S2, _C2 = math.sin(WHEEL_ANGLES[2]), math.cos(WHEEL_ANGLES[2])
 
 
 # Tuple forms (omms.linalg3): the heading enters only through S and C, the sines
@@ -34,10 +36,15 @@ WHEEL_ANGLES = (0.0, 2.0 * math.pi / 3.0, 4.0 * math.pi / 3.0)
 
 
 def wheel_directions(phi: float):
-    """``(S, C)`` at heading ``phi`` (rad): ``S[i] = sin(a_i + phi)``, ``C[i] = cos(a_i + phi)``."""
-    a0, a1, a2 = WHEEL_ANGLES[0] + phi, WHEEL_ANGLES[1] + phi, WHEEL_ANGLES[2] + phi
-    return ((math.sin(a0), math.sin(a1), math.sin(a2)),
-            (math.cos(a0), math.cos(a1), math.cos(a2)))
+    """``(S, C)`` at heading ``phi`` (rad): ``S[i] = sin(a_i + phi)``, ``C[i] = cos(a_i + phi)``.
+
+    One sine and cosine, of ``phi``; the other wheels by the angle-sum formulas with
+    the sines and cosines of :data:`WHEEL_ANGLES` (equal to the direct ones within
+    rounding; the plant evaluates this 16 times per control step).
+    """
+    s, c = math.sin(phi), math.cos(phi)
+    return ((s, _S1 * c + _C1 * s, _S2 * c + _C2 * s),
+            (c, _C1 * c - _S1 * s, _C2 * c - _S2 * s))
 
 
 def wheel_matrix_t(S, C, L: float):
