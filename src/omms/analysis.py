@@ -69,8 +69,30 @@ def phase_masks(result) -> dict[str, np.ndarray]:
     return masks
 
 
-def _after(result, name):
-    return result[name][result.t >= TRANSIENT]
+class _Columns:
+    """A run's time series read by column name, each column copied contiguous once.
+
+    The time series is stored row by row; the metrics read each column several
+    times, and reading a column in place touches one cache line per sample.
+    """
+
+    def __init__(self, result):
+        self._result = result
+        self._cols = {}
+        self.scenario = result.scenario
+        self.completed = result.completed
+        self.t = np.ascontiguousarray(result.t)
+        # The samples are in time order: "after the transient" is a tail.
+        self.after = int(np.searchsorted(self.t, TRANSIENT, side="left"))
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in self._cols:
+            self._cols[name] = np.ascontiguousarray(self._result[name])
+        return self._cols[name]
+
+
+def _after(result: _Columns, name):
+    return result[name][result.after:]
 
 
 def _maxabs(x) -> float:
@@ -87,6 +109,7 @@ def _rms(x) -> float:
 
 def metrics(result) -> dict:
     """Per-signal metrics: max and RMS after the transient, and settling times (SI units)."""
+    result = _Columns(result)
     t = result.t
     out = {}
     for name in ("e1", "e2", "e3", "e4", "e5", "e6", "ev1", "ev2", "ev3", "Sv1", "Sv2", "Sv3",
@@ -120,6 +143,7 @@ def claims(result) -> list[dict]:
 
     ``holds`` applies the tolerance stated in each entry's ``note``.
     """
+    result = _Columns(result)
     t = result.t
     T = result.scenario.sim.dt_control
     nav = int(round(AVERAGE_WINDOW / T))
