@@ -121,18 +121,23 @@ class Path:
         Returns ``(X, Y, heading, kappa)`` in W (m, m, rad, 1/m); ``s`` is clipped
         to ``[0, length]``.
         """
+        return self._geometry(s)[:4]
+
+    def _geometry(self, s):
+        """:meth:`at_arclength` and the sine and cosine of the heading (computed once)."""
         s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
         i = np.clip(np.searchsorted(self._s0, s, side="right") - 1, 0, len(self._kappa) - 1)
         ds = s - self._s0[i]
         h0, k = self._h0[i], self._kappa[i]
+        # Sines and cosines of the segments' start headings, per segment then per sample.
+        sh0, ch0 = np.sin(self._h0)[i], np.cos(self._h0)[i]
         arc = k != 0.0
         ksafe = np.where(arc, k, 1.0)
         h = h0 + k * ds
-        x = np.where(arc, self._x0[i] + (np.sin(h) - np.sin(h0)) / ksafe,
-                     self._x0[i] + ds * np.cos(h0))
-        y = np.where(arc, self._y0[i] - (np.cos(h) - np.cos(h0)) / ksafe,
-                     self._y0[i] + ds * np.sin(h0))
-        return x, y, h, k
+        sh, ch = np.sin(h), np.cos(h)
+        x = np.where(arc, self._x0[i] + (sh - sh0) / ksafe, self._x0[i] + ds * ch0)
+        y = np.where(arc, self._y0[i] - (ch - ch0) / ksafe, self._y0[i] + ds * sh0)
+        return x, y, h, k, sh, ch
 
     def reference(self, t) -> np.ndarray:
         """Reference trajectory at times ``t`` (s): array ``(n, 9)``.
@@ -145,15 +150,15 @@ class Path:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         v = self.spec.speed
         s = v * t
-        x, y, h, k = self.at_arclength(s)
+        x, y, h, k, sh, ch = self._geometry(s)
         moving = (s >= 0.0) & (s < self.length)
         vv = np.where(moving, v, 0.0)
         out = np.empty((t.size, 9))
         out[:, 0], out[:, 1], out[:, 2] = x, y, h
-        out[:, 3] = vv * np.cos(h)
-        out[:, 4] = vv * np.sin(h)
+        out[:, 3] = vv * ch
+        out[:, 4] = vv * sh
         out[:, 5] = vv * k
-        out[:, 6] = -vv * vv * k * np.sin(h)
-        out[:, 7] = vv * vv * k * np.cos(h)
+        out[:, 6] = -vv * vv * k * sh
+        out[:, 7] = vv * vv * k * ch
         out[:, 8] = 0.0
         return out
