@@ -14,7 +14,9 @@ VARIANTS = [[], ["disturbance.friction=random", "seed=5"], ["disturbance.frictio
             ["controller.disturbance=observer", "disturbance.friction=slip", "disturbance.axial=true",
              "robot.platform.motor_constants=physical", "actuators.wheel_voltage_limit=3",
              "actuators.delay_steps=1"],
-            ["sensors.mode=hardware", "hierarchy.enabled=true", "controller.disturbance=observer"]]
+            ["sensors.mode=hardware", "hierarchy.enabled=true", "controller.disturbance=observer"],
+            ["controller.coupling=model", "controller.disturbance=observer",
+             "robot.platform.motor_constants=physical"]]
 
 
 def _pair(name, sets, duration):

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import arm
+from . import arm, coupling
 from .config import ConfigError, nonnegative, one_of, param, positive
 from .endeffector import (V_WE_t, posture_error_rate_t, posture_error_t, q_WE_t,
                           target_point_local_t, tracking_error_t)
@@ -102,6 +102,7 @@ OMEGA_DOT = ("commanded", "difference", "zero")  # Eq. 40's d(omega_c)/dt
 PHI_DOT_E = ("commanded", "measured")          # Phi_E rate inside dA/dt of Eq. 21
 SWITCHING = ("sat", "sign", "none")            # Eqs. 44-46, Eqs. 26/40, or computed torque
 DISTURBANCE = ("known", "unknown", "observer")  # tau_1d, u_d in Eqs. 22/38
+COUPLING = ("none", "model")                   # Eqs. 12/18 alone, or with omms.coupling
 
 
 @dataclass(frozen=True)
@@ -127,6 +128,13 @@ class ControllerSpec:
         f_d_hat   <- f_d_hat + g (alpha H^-T u_applied - V dq_k - M (dq_k - dq_k-1)/T - f_d_hat)
 
     with ``g = 1 - exp(-bandwidth T)``.
+
+    ``coupling = "model"`` adds to the controller's model what Eqs. 12 and 18
+    leave out (omms.coupling): the ISMC supplies the torques that the platform's
+    commanded motion puts on the arm, and the DSMC the force and moment with which
+    the arm, moving as commanded, pushes on the platform (joint 1's motor reacts
+    with ``-tau1`` on its yaw). The observer then estimates only what remains.
+    The paper's law is ``"none"``.
     """
 
     kind: str = param("paper", "", "Section 3; baselines", one_of(*KINDS))
@@ -139,6 +147,8 @@ class ControllerSpec:
     phi_dot_E: str = param("commanded", "", "Eq. 21", one_of(*PHI_DOT_E))
     switching: str = param("sat", "", "Eqs. 44-46", one_of(*SWITCHING))
     anti_windup: bool = param(False, "", "Eq. 25 under saturation")
+    coupling: str = param("none", "", "arm-platform coupling in the model (omms.coupling)",
+                          one_of(*COUPLING))
 
 
 LOG_NAMES = ("X_E", "Y_E", "Phi_E", "dX_E", "dY_E", "dPhi_E", "e1", "e2", "e3",
@@ -158,7 +168,7 @@ NXC = len(XC_NAMES)
 # Rows of the packed gain array.
 G_K, G_KV, G_k, G_PV, G_QV, G_P, G_Q, G_DELTA, G_THD, G_OBS, G_PKP, G_PKI = range(12)
 # Entries of the packed option array; O_DIST holds the index in DISTURBANCE.
-O_DIST, O_THDD, O_QDD, O_OMDOT, O_PHIDOT, O_SIGN, O_KIND, O_AW = range(8)
+O_DIST, O_THDD, O_QDD, O_OMDOT, O_PHIDOT, O_SIGN, O_KIND, O_AW, O_COUP = range(9)
 K_PAPER, K_PID = range(2)
 D_KNOWN, D_UNKNOWN, D_OBSERVER = range(3)
 
@@ -185,7 +195,8 @@ def pack_options(spec: ControllerSpec) -> np.ndarray:
     return np.array([DISTURBANCE.index(spec.disturbance), THETA_DD_D.index(spec.theta_dd_d),
                      QDD_REF.index(spec.qdd_ref), OMEGA_DOT.index(spec.omega_dot),
                      PHI_DOT_E.index(spec.phi_dot_E), SWITCHING.index(spec.switching),
-                     KINDS.index(spec.kind), int(spec.anti_windup)],
+                     KINDS.index(spec.kind), int(spec.anti_windup),
+                     COUPLING.index(spec.coupling)],
                     dtype=np.int64)
 
 
@@ -213,13 +224,15 @@ def _switch(s: float, delta: float, mode: int) -> float:
     return sat(s, delta)
 
 
-def _observe(prev_a, prev_p, dth, dqC, S, C, u_applied, xc, M1, V1, G1, mp, gains, T):
+def _observe(prev_a, prev_p, th, dth, dqC, phi, S, C, u_applied, xc, M1, V1, G1, mp, gains,
+             T, coupled):
     """One update of the disturbance observer (see :class:`ControllerSpec`).
 
     ``prev_a, prev_p`` are the last estimates of tau_1d (N m) and f_d (N, N, N m);
     ``S, C`` the wheel directions at the measured heading (omms.platform),
-    ``M1, V1, G1`` the model's arm terms in tuple form (omms.arm). Returns the
-    new estimates as two 3-tuples.
+    ``M1, V1, G1`` the model's arm terms in tuple form (omms.arm). With
+    ``coupled`` the coupling terms (omms.coupling), at the measured accelerations,
+    are part of the model. Returns the new estimates as two 3-tuples.
     """
     ga = 1.0 - math.exp(-gains[G_OBS, 0] * T)
     gp = 1.0 - math.exp(-gains[G_OBS, 1] * T)
@@ -231,6 +244,17 @@ def _observe(prev_a, prev_p, dth, dqC, S, C, u_applied, xc, M1, V1, G1, mp, gain
     raw_p = (alpha * gen[0] - 1.5 * beta * dqC[0] - mp[P_M] * dv[0],
              alpha * gen[1] - 1.5 * beta * dqC[1] - mp[P_M] * dv[1],
              alpha * gen[2] - 3.0 * beta * Lp * Lp * dqC[2] - mp[P_I] * dv[2])
+    if coupled:
+        trig = arm.joint_trig(th)
+        V1m = arm.coriolis_t(trig, (dth[0] + dqC[2], dth[1], dth[2]), mp[P_M1], mp[P_M2],
+                             mp[P_M3], mp[P_L1], mp[P_L2], mp[P_L3], mp[P_PRINTED] != 0.0)
+        coef = coupling.moment_coefficients(mp[P_M1], mp[P_M2], mp[P_M3], mp[P_L1], mp[P_L2],
+                                            mp[P_L3])
+        raw_a = sub3(raw_a, coupling.base_motion_torques(M1, V1m, V1, phi, th, dv[2], dv[0],
+                                                         dv[1], coef))
+        raw_p = sub3(raw_p, coupling.arm_reaction(phi, th, dqC[2], dth, dv[2], acc, dv[0], dv[1],
+                                                  u_applied[3], coef,
+                                                  mp[P_M1] + mp[P_M2] + mp[P_M3]))
     return (add3(prev_a, scale3(sub3(raw_a, prev_a), ga)),
             add3(prev_p, scale3(sub3(raw_p, prev_p), gp)))
 
@@ -305,8 +329,8 @@ def paper_step_into(y, ref, d_known, u_applied, xc, mp, gains, opts, T, cmd, xc_
     elif mode == D_OBSERVER:
         dist_a, dist_p = vec3(xc, 11), vec3(xc, 14)
         if started:
-            dist_a, dist_p = _observe(dist_a, dist_p, dth, dqC, Sw, Cw, u_applied, xc, M1, V1,
-                                      G1, mp, gains, T)
+            dist_a, dist_p = _observe(dist_a, dist_p, th, dth, dqC, qC[2], Sw, Cw, u_applied, xc,
+                                      M1, V1, G1, mp, gains, T, opts[O_COUP] == 1)
 
     X, Y, t123 = arm.link_vectors(th, L1, L2, L3)
     pE = arm.fk_local_t(X, Y, t123)
@@ -385,6 +409,17 @@ def paper_step_into(y, ref, d_known, u_applied, xc, mp, gains, opts, T, cmd, xc_
            mp[P_I] * acc[2] + 3.0 * beta * Lp * Lp * dqC[2])
     if mode != D_UNKNOWN:
         gen = add3(gen, dist_p)
+    if opts[O_COUP] == 1:
+        # The coupled robot (omms.coupling): the arm rides on the platform's commanded
+        # motion, and pushes back as it moves by the accelerations just commanded.
+        coef = coupling.moment_coefficients(mp[P_M1], mp[P_M2], mp[P_M3], L1, L2, L3)
+        V1m = arm.coriolis_t(trig, (dth[0] + om, dth[1], dth[2]), mp[P_M1], mp[P_M2], mp[P_M3],
+                             L1, L2, L3, printed)
+        tau = add3(tau, coupling.base_motion_torques(M1, V1m, V1, qC[2], th, acc[2], acc[0],
+                                                     acc[1], coef))
+        gen = add3(gen, coupling.arm_reaction(qC[2], th, om, dth, acc[2], add3(thdd_d, mu),
+                                              acc[0], acc[1], tau[0], coef,
+                                              mp[P_M1] + mp[P_M2] + mp[P_M3]))
     u = div3(mattvec3_t(H, gen), alpha)
     vref = zero
     if opts[O_KIND] == K_PID:

@@ -38,7 +38,8 @@ ENGINES = ("reference", "compiled")
 
 #: Modules whose functions form the hot path, in dependency order.
 KERNEL_MODULES = ("linalg3", "platform", "arm", "endeffector", "plant", "joint_sensors",
-                  "velocity_estimation", "sensors", "hierarchy", "actuators", "controllers", "loop")
+                  "velocity_estimation", "sensors", "hierarchy", "actuators", "coupling",
+                  "controllers", "loop")
 
 _cache: dict[str, types.ModuleType] = {}
 
