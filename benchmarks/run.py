@@ -96,11 +96,12 @@ def scalar_flops() -> float:
 
 
 # Operation count per control step, by hand from the source (adds, multiplies,
-# divides; a sin/cos counted as 20 flops): plant_rhs about 260 flops + 14
-# trig evaluations (= 540), times 4 stages times `substeps`; the controller
-# step about 700 flops + 30 trig (= 1300); RK4 bookkeeping about 100 per stage.
+# divides; a sin or cos counted as 20 flops): plant_rhs_t about 280 flops + 8
+# sines and cosines (= 440), times 4 stages times `substeps`; the controller
+# step about 700 flops + 20 sines and cosines (= 1100); RK4 bookkeeping about
+# 60 per stage (the stage sums over 15 states).
 def flops_per_step(substeps: int) -> int:
-    return substeps * 4 * (540 + 100) + 1300
+    return substeps * 4 * (440 + 60) + 1100
 
 
 def main() -> None:
