@@ -12,10 +12,12 @@ mujoco = pytest.importorskip("mujoco")
 
 
 def _floating_twin(robot, phi, theta):
-    """The twin with no gravity and no contacts: a free robot, so that its inverse dynamics
-    are the inertial terms alone."""
+    """The twin with no gravity and no contacts: a free robot, so that its dynamics are the
+    inertial terms alone. The arm sits in the platform's plane (arm_height 0), so that its
+    forces do not tilt the free platform, which the planar models cannot do."""
     m = mujoco.MjModel.from_xml_string(build_mjcf(
-        robot, TwinSpec(wheel_model="capsule"), start=(0.1, -0.2, phi), theta0=tuple(theta)))
+        robot, TwinSpec(wheel_model="capsule", arm_height=0.0), start=(0.1, -0.2, phi),
+        theta0=tuple(theta)))
     m.opt.gravity[:] = 0.0
     m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
     return m, mujoco.MjData(m)
@@ -80,3 +82,48 @@ def test_a_still_base_adds_nothing():
     # The arm's moment coefficients put its centre of mass where the point masses are.
     p1 = 0.5 * a.L1 * np.array([math.cos(0.7), math.sin(0.7)])
     assert coef[2] == pytest.approx(a.m3 * a.L3 / 2) and p1[0] != 0.0
+
+
+def _platform_inertia(m, d):
+    """Mass and yaw inertia about C of all the twin's bodies but the links (MuJoCo's values)."""
+    links = {m.body(f"link{i}").id for i in (1, 2, 3)}
+    mp, Ip = 0.0, 0.0
+    C = d.body("platform").xpos
+    for b in range(1, m.nbody):
+        if b in links:
+            continue
+        R = d.ximat[b].reshape(3, 3)
+        r = d.xipos[b] - C
+        mp += m.body_mass[b]
+        Ip += (R @ np.diag(m.body_inertia[b]) @ R.T)[2, 2] + m.body_mass[b] * (r[0] ** 2 + r[1] ** 2)
+    return mp, Ip
+
+
+def test_coupled_accelerations_match_mujoco_forward_dynamics():
+    """The coupled robot's accelerations (the 5 x 5 system of omms.coupling) against
+    MuJoCo's forward dynamics of the free twin, for random states, forces and torques. The
+    twin's links carry 1e-6 kg m^2 of their own, up to 1.3e-4 of M1's smallest diagonal entry,
+    hence the 2e-3 relative tolerance; the coupling terms themselves are of order one."""
+    robot = omms.load("paper").robot
+    a = robot.arm
+    coef = coupling.moment_coefficients(a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
+    rng = np.random.default_rng(11)
+    for _ in range(6):
+        phi, th = rng.uniform(-3, 3), rng.uniform(-2, 2, 3)
+        m, d = _floating_twin(robot, phi, th)
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+        arm_v = [m.jnt_dofadr[m.joint(j).id] for j in ("joint1", "joint2", "joint3")]
+        w, dth = rng.uniform(-1, 1), rng.uniform(-1, 1, 3)
+        gen, tau = rng.uniform(-5, 5, 3), rng.uniform(-1, 1, 3)
+        d.qvel[0:2], d.qvel[5], d.qvel[arm_v] = rng.uniform(-0.5, 0.5, 2), w, dth
+        d.qfrc_applied[0:2], d.qfrc_applied[5], d.qfrc_applied[arm_v] = gen[0:2], gen[2], tau
+        mujoco.mj_forward(m, d)
+        mp, Ip = _platform_inertia(m, d)
+        M1 = arm.mass_matrix_derived(th, a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
+        V1m = arm.coriolis_derived(th, dth + np.array([w, 0, 0]), a.m1, a.m2, a.m3, a.L1, a.L2,
+                                   a.L3)
+        ddq, ddth = coupling.coupled_accelerations(phi, w, th, dth, gen, tau, tuple(M1.ravel()),
+                                                   V1m, mp, Ip, coef, a.m1 + a.m2 + a.m3)
+        assert np.allclose(ddq[0:2], d.qacc[0:2], rtol=2e-3, atol=1e-4)
+        assert ddq[2] == pytest.approx(d.qacc[5], rel=2e-3, abs=1e-4)
+        assert np.allclose(ddth, d.qacc[arm_v], rtol=2e-3, atol=1e-3)

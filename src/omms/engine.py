@@ -37,8 +37,8 @@ __all__ = ["ENGINES", "get", "KERNEL_MODULES", "compile_modules", "cache_dir"]
 ENGINES = ("reference", "compiled")
 
 #: Modules whose functions form the hot path, in dependency order.
-KERNEL_MODULES = ("linalg3", "platform", "arm", "endeffector", "plant", "joint_sensors",
-                  "velocity_estimation", "sensors", "hierarchy", "actuators", "coupling",
+KERNEL_MODULES = ("linalg3", "platform", "arm", "coupling", "endeffector", "plant",
+                  "joint_sensors", "velocity_estimation", "sensors", "hierarchy", "actuators",
                   "controllers", "loop")
 
 _cache: dict[str, types.ModuleType] = {}

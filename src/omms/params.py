@@ -99,6 +99,8 @@ class RobotParams:
 
     platform: PlatformParams = PlatformParams()
     arm: ArmParams = ArmParams()
+    coupled: bool = param(False, "", "the analytic plant with the arm-platform coupling "
+                          "(omms.coupling); the paper's Eqs. 12 and 18 leave it out")
 
     def plant_vector(self) -> np.ndarray:
         """Flat float64 parameter array in the order of :data:`omms.plant.PARAM_NAMES`."""

@@ -35,7 +35,7 @@ import math
 
 import numpy as np
 
-from . import arm, platform
+from . import arm, coupling, platform
 from .linalg3 import array3, vec3
 
 __all__ = ["STATE_NAMES", "INPUT_NAMES", "PARAM_NAMES", "pack_params", "friction_forces",
@@ -52,10 +52,10 @@ INPUT_NAMES = ("u1", "u2", "u3", "tau1", "tau2", "tau3",
 PARAM_NAMES = ("m", "I", "L", "r", "alpha", "beta", "L1", "L2", "L3", "m1", "m2", "m3", "g",
                "arm_printed", "friction", "fM_max", "fA_max", "axial", "slip_velocity",
                "tau1m", "tau2m", "tau3m", "tau_omega", "coulomb_fraction", "viscous",
-               "random_fraction")
+               "random_fraction", "coupled")
 (P_M, P_I, P_L, P_R, P_ALPHA, P_BETA, P_L1, P_L2, P_L3, P_M1, P_M2, P_M3, P_G, P_PRINTED,
  P_FRICTION, P_FM, P_FA, P_AXIAL, P_VSLIP, P_TAU1, P_TAU2, P_TAU3, P_TAUW, P_COUL, P_VISC,
- P_RAND) = range(len(PARAM_NAMES))
+ P_RAND, P_COUPLED) = range(len(PARAM_NAMES))
 
 #: Inlined into their callers by the compiled engine (omms.engine): rk4_t evaluates the
 #: right-hand side four times per step, and the calls would cost a tenth of its time.
@@ -79,6 +79,7 @@ def pack_params(robot, disturbance=None) -> np.ndarray:
     p[[P_M, P_I, P_L, P_R, P_ALPHA, P_BETA]] = pl.m, pl.I, pl.L, pl.r, pl.alpha_eff, pl.beta_eff
     p[[P_L1, P_L2, P_L3, P_M1, P_M2, P_M3, P_G]] = a.L1, a.L2, a.L3, a.m1, a.m2, a.m3, a.g
     p[P_PRINTED] = 1.0 if a.dynamics == "printed" else 0.0
+    p[P_COUPLED] = 1.0 if robot.coupled else 0.0
     if disturbance is not None:
         p[P_FRICTION] = disturbance.friction_code
         p[P_FM], p[P_FA] = disturbance.fM_max, disturbance.fA_max
@@ -177,8 +178,10 @@ def arm_disturbance(t: float, p: np.ndarray) -> np.ndarray:
 def plant_rhs_t(t: float, x, u, p):
     """State derivative ``dx/dt`` of the OMMS (Eqs. 12 and 18) as an NX-tuple.
 
-    The platform and arm are decoupled, as in the paper's models: the arm's
-    reaction on the platform is part of what the paper calls disturbance.
+    The platform and arm are decoupled, as in the paper's models (the arm's
+    reaction on the platform is part of what the paper calls disturbance), unless
+    ``p[P_COUPLED]`` (``robot.coupled``): then they act on each other as in
+    omms.coupling, with Table 1's m and I the platform's and the arm's masses on top.
     ``x``, ``u`` and ``p`` may be arrays or tuples (:func:`state_t`, :func:`input_t`,
     :func:`params_t`).  Scalar code: it allocates nothing, and the heading's sines
     and cosines are computed once for friction, dynamics and wheel speeds.
@@ -192,11 +195,34 @@ def plant_rhs_t(t: float, x, u, p):
                                            p[P_ALPHA], p[P_BETA])
     taud = arm_disturbance_t(t, p)
     tau = (u[3] - taud[0], u[4] - taud[1], u[5] - taud[2])
-    ddth = arm.joint_accelerations_t(vec3(x, 3), vec3(x, 9), tau, p[P_M1], p[P_M2], p[P_M3],
-                                     p[P_L1], p[P_L2], p[P_L3], p[P_G], p[P_PRINTED] != 0.0)
+    if p[P_COUPLED] != 0.0:
+        ddq, ddth = _coupled(x, tau, ddq, p)
+    else:
+        ddth = arm.joint_accelerations_t(vec3(x, 3), vec3(x, 9), tau, p[P_M1], p[P_M2],
+                                         p[P_M3], p[P_L1], p[P_L2], p[P_L3], p[P_G],
+                                         p[P_PRINTED] != 0.0)
     w = platform.wheel_speeds_t(S, C, dq, L, p[P_R])
     return (x[6], x[7], x[8], x[9], x[10], x[11], ddq[0], ddq[1], ddq[2],
             ddth[0], ddth[1], ddth[2], w[0], w[1], w[2])
+
+
+def _coupled(x, tau, ddq_free, p):
+    """Platform and joint accelerations of the coupled robot (``robot.coupled``,
+    omms.coupling) from the decoupled platform's ``ddq_free`` (Eq. 12 alone)."""
+    m1, m2, m3, L1, L2, L3 = p[P_M1], p[P_M2], p[P_M3], p[P_L1], p[P_L2], p[P_L3]
+    printed = p[P_PRINTED] != 0.0
+    th, dth = vec3(x, 3), vec3(x, 9)
+    trig = arm.joint_trig(th)
+    M1 = arm.mass_matrix_t(trig, m1, m2, m3, L1, L2, L3, printed)
+    V1m = arm.coriolis_t(trig, (dth[0] + x[8], dth[1], dth[2]), m1, m2, m3, L1, L2, L3, printed)
+    net = tau
+    if printed:
+        G = arm.gravity_t(th, m1, m2, m3, L1, p[P_G], printed)
+        net = (tau[0] - G[0], tau[1] - G[1], tau[2] - G[2])
+    gen = (p[P_M] * ddq_free[0], p[P_M] * ddq_free[1], p[P_I] * ddq_free[2])
+    return coupling.coupled_accelerations(x[2], x[8], th, dth, gen, net, M1, V1m, p[P_M],
+                                          p[P_I], coupling.moment_coefficients(
+                                              m1, m2, m3, L1, L2, L3), m1 + m2 + m3)
 
 
 def plant_rhs_into(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray,
@@ -233,7 +259,7 @@ def params_t(p: np.ndarray):
     """A parameter vector (:func:`pack_params`) as a tuple."""
     return (p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12],
             p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22], p[23],
-            p[24], p[25])
+            p[24], p[25], p[26])
 
 
 def _axpy(x, s: float, k):
