@@ -104,6 +104,32 @@ def flops_per_step(substeps: int) -> int:
     return substeps * 4 * (440 + 60) + 1100
 
 
+def twin_rtf(duration) -> dict:
+    """Real-time factor of the MuJoCo twin in the loop (issue 4), per wheel model and step;
+    ``duration`` None runs the whole path. Needs ``mujoco`` (the ``twin`` extra)."""
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        return {}
+    out = {}
+    cases = {"experiment_realistic (rollers, 1 ms)": ("experiment_realistic", []),
+             "experiment_realistic (rollers, 2 ms)": ("experiment_realistic",
+                                                      ["twin.timestep=0.002"]),
+             "experiment_realistic (capsule, 5 ms)": ("experiment_realistic",
+                                                      ["twin.wheel_model=capsule",
+                                                       "twin.timestep=0.005"]),
+             "realistic on the twin (slaves at 1 kHz)": ("realistic", ["plant=mujoco"])}
+    for key, (name, sets) in cases.items():
+        s = sc.load(name, sets)
+        omms.simulate(s, duration=0.5)                      # warm-up
+        t0 = time.perf_counter()
+        r = omms.simulate(s, duration=duration)
+        wall = time.perf_counter() - t0
+        out[key] = {"sim_s": float(r.t[-1]), "wall_s": wall,
+                    "real_time_factor": float(r.t[-1]) / wall, "status": r.status}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="shorter reference measurement")
@@ -132,7 +158,7 @@ def main() -> None:
     fps = flops_per_step(sc.load("paper").sim.substeps)
     results["floor"] = {"flops_per_step_estimate": fps, "machine_scalar_flops": flops,
                         "paper_run_floor_s": fps * n_cmp / flops}
-    results["mujoco_twin"] = "not built yet (issue 4)"
+    results["mujoco_twin"] = twin_rtf(None)
 
     rows = [
         ("paper run, reference engine", f"{results['reference']['paper_run_s_estimated']:.2f} s"
@@ -151,6 +177,9 @@ def main() -> None:
         ("floor: measured scalar speed", f"{flops / 1e9:.2f} Gflop/s"),
         ("floor: paper run at that speed", f"{results['floor']['paper_run_floor_s'] * 1e3:.1f} ms"),
     ]
+    for key, tw in results["mujoco_twin"].items():
+        rows.append((f"twin real-time factor, {key}", f"{tw['real_time_factor']:.0f}"
+                     f" ({tw['sim_s']:.0f} s in {tw['wall_s']:.1f} s, {tw['status']})"))
     w = max(len(a) for a, _ in rows)
     for a, b in rows:
         print(f"{a:<{w}}  {b}")

@@ -16,7 +16,8 @@ VARIANTS = [[], ["disturbance.friction=random", "seed=5"], ["disturbance.frictio
              "actuators.delay_steps=1"],
             ["sensors.mode=hardware", "hierarchy.enabled=true", "controller.disturbance=observer"],
             ["controller.coupling=model", "controller.disturbance=observer",
-             "robot.platform.motor_constants=physical"]]
+             "robot.platform.motor_constants=physical", "robot.coupled=true"],
+            ["sensors.mode=hardware", "sensors.tracking=touch", "controller.disturbance=observer"]]
 
 
 def _pair(name, sets, duration):

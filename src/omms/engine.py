@@ -38,8 +38,8 @@ ENGINES = ("reference", "compiled")
 
 #: Modules whose functions form the hot path, in dependency order.
 KERNEL_MODULES = ("linalg3", "platform", "arm", "coupling", "endeffector", "plant",
-                  "joint_sensors", "velocity_estimation", "sensors", "hierarchy", "actuators",
-                  "controllers", "loop")
+                  "joint_sensors", "touch_sensor", "velocity_estimation", "sensors",
+                  "hierarchy", "actuators", "controllers", "loop")
 
 _cache: dict[str, types.ModuleType] = {}
 

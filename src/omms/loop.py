@@ -20,7 +20,8 @@ from .hierarchy import HP_ON, HP_STEPS, slave_step
 from .endeffector import V_WE_t, posture_error_t, q_WE_t, target_point_local_t, tracking_error_t
 from .linalg3 import matvec3_t, put3, row3, vec3
 from .platform import wheel_directions, wheel_speeds_t
-from .sensors import SP_MODE, hardware_measurement, ideal_measurement_into
+from .sensors import (SP_MODE, SP_TOUCH, hardware_measurement, ideal_measurement_into,
+                      touch_correction)
 from .sensors import ideal_measurement  # noqa: F401  (omms.twin.run takes it from here)
 
 __all__ = ["COLUMNS", "run_chunk", "status_message", "RUNNING", "COMPLETED", "SINGULAR",
@@ -58,7 +59,7 @@ _L_THD, _L_VREF, _L_QDD = _L["dtheta1_d"], _L["vC_ref1"], _L["qdd_ref1"]
 
 
 def run_chunk(k0, k1, n, x, xc, held, last, xs, hs, out, status, tk, ref, samples, p, mp,
-              gains, opts, act, sp, hp, T, nsub):
+              gains, opts, act, sp, hp, T, nsub, tt, tn, tsp):
     """Advance the closed loop through control steps ``k0 <= k < k1`` (of ``n + 1``).
 
     Parameters
@@ -96,6 +97,9 @@ def run_chunk(k0, k1, n, x, xc, held, last, xs, hs, out, status, tk, ref, sample
         Control period, s.
     nsub : int
         RK4 steps per control period.
+    tt, tn, tsp : arrays
+        The touch sensor's tables, noise samples (one row per sample) and parameters
+        (omms.sensors.touch_setup); used with ``sensors.tracking = "touch"``.
     """
     h = T / nsub
     known = opts[controllers.O_DIST] == controllers.D_KNOWN
@@ -104,6 +108,7 @@ def run_chunk(k0, k1, n, x, xc, held, last, xs, hs, out, status, tk, ref, sample
     # The parameters as tuples: passed by value, they need no reference counting.
     pt, mpt = plant.params_t(p), plant.params_t(mp)
     hardware = sp[SP_MODE] > 0.5
+    touch = sp[SP_TOUCH] > 0.5
     slaves = hp[HP_ON] > 0.5
     pid = opts[controllers.O_KIND] == controllers.K_PID
     ns = int(hp[HP_STEPS]) if slaves else 1
@@ -125,6 +130,9 @@ def run_chunk(k0, k1, n, x, xc, held, last, xs, hs, out, status, tk, ref, sample
         t = tk[k]
         if hardware:
             y = hardware_measurement(x, xs, sp, mp[plant.P_L], mp[plant.P_R])
+            if touch:
+                touch_correction(y, x, xs, tt, tn[k], tsp, p[plant.P_L1], p[plant.P_L2],
+                                 p[plant.P_L3], mp[plant.P_L1], mp[plant.P_L2], mp[plant.P_L3])
         else:
             ideal_measurement_into(x, y)
         put3(fd, 0, plant.disturbance_vector_t(x, row3(samples, k, 0), row3(samples, k, 3), pt))

@@ -23,25 +23,39 @@ index  signal                           unit
 * platform posture: odometry (dead reckoning from the wheel encoders) from
   the known start pose of Table 2.
 
-The touch sensor (omms.touch_sensor) is not in the loop yet; the tracking
-error is computed from the odometry pose (docs/sensors.md, docs/realistic.md).
+With ``sensors.tracking = "odometry"`` the tracking error is computed from the
+odometry pose and the arm's forward kinematics. ``"touch"`` adds the touch
+sensor of Fig. 6 (omms.touch_sensor), read from the true robot against the
+rail: Eq. 47 (compensated for the rail's curvature) gives the errors relative
+to the rail point under the sensor's pivot, whose arc length is estimated from
+the odometric pose; the pose of E they imply, with the measured joint angles,
+replaces the odometric platform pose in ``y`` and in the odometry (its
+cross-track and heading drift; the along-track position stays odometric, as
+the rail cannot show it; docs/sensors.md).
 Random draws (encoder phases, potentiometer noise) come from their own
 stream, seeded by the scenario's seed, so that switching sensors on does not
 change the disturbance draws.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .config import one_of, param, positive
+from .arm import fk_local_t, link_vectors
+from .config import ConfigError, one_of, param, positive
+from .endeffector import q_WE_t, wrap_angle
 from .joint_sensors import JointSensorSpec, encoder_count, joint_pots_read
 from .platform import wheel_matrix_inverse
+from .touch_sensor import (TC_DE, TC_OK, TC_PSI, TS_B, TS_RR, TS_SIZE, TouchSensorSpec,
+                           draw_touch_noise, eq47_compensated, guide_nearest, guide_point,
+                           touch_contact, touch_readings, touch_tables)
 from .velocity_estimation import VelocityEstimatorSpec, odometry_step, rate_estimator_step
 
 __all__ = ["MEASUREMENT_NAMES", "SensorSpec", "ideal_measurement", "ideal_measurement_into",
-           "hardware_measurement", "sensor_setup", "XS_ROWS"]
+           "hardware_measurement", "sensor_setup", "XS_ROWS", "touch_setup",
+           "touch_correction"]
 
 MEASUREMENT_NAMES = ("X_C", "Y_C", "Phi_C", "dX_C", "dY_C", "dPhi_C",
                      "theta1", "theta2", "theta3", "dtheta1", "dtheta2", "dtheta3")
@@ -55,10 +69,18 @@ class SensorSpec:
     joint: JointSensorSpec = JointSensorSpec()
     velocity: VelocityEstimatorSpec = VelocityEstimatorSpec()
     pot_startup_samples: int = param(100, "", "averaging at power-up", positive)
+    tracking: str = param("odometry", "", "source of the platform pose behind e_o: odometry, or "
+                          "odometry corrected by the touch sensor (Eq. 47)",
+                          one_of("odometry", "touch"))
+    touch: TouchSensorSpec = TouchSensorSpec()
+
+    def __post_init__(self):
+        if self.tracking == "touch" and self.mode != "hardware":
+            raise ConfigError("sensors.tracking", "'touch' needs sensors.mode = 'hardware'")
 
 
 # Sensor parameter vector (sp) layout; SP_VE.. holds the rate estimator's pack.
-SP_MODE, SP_KJ, SP_KW, SP_VE = 0, 1, 2, 3
+SP_MODE, SP_KJ, SP_KW, SP_TOUCH, SP_VE = 0, 1, 2, 3, 4
 # Rows of the sensor state ``xs`` (11 x 3).
 XS_TH0 = 0       # absolute joint angles at power-up, from the potentiometers
 XS_THREF = 1     # true joint angles at power-up (the joint encoders count from them)
@@ -98,6 +120,7 @@ def sensor_setup(spec: SensorSpec, x0: np.ndarray, T: float, rng: np.random.Gene
     sp[SP_MODE] = 1.0 if spec.mode == "hardware" else 0.0
     sp[SP_KJ] = spec.joint.joint_counts_per_rad
     sp[SP_KW] = spec.joint.wheel_counts_per_rad
+    sp[SP_TOUCH] = 1.0 if spec.tracking == "touch" else 0.0
     sp[SP_VE:] = vp
     xs = np.zeros((XS_ROWS, 3))
     if spec.mode != "hardware":
@@ -158,3 +181,70 @@ def hardware_measurement(x: np.ndarray, xs: np.ndarray, sp: np.ndarray, L: float
     y[6:9] = th
     y[9:12] = dth
     return y
+
+
+def touch_setup(spec: SensorSpec, path, n: int, rng: np.random.Generator):
+    """``(tables, noise, tsp)`` of the touch sensor for ``n`` samples along ``path``.
+
+    ``tables`` from omms.touch_sensor.touch_tables, ``noise`` (n, 2) standard normal
+    samples for its two ADC channels (drawn from ``rng``), ``tsp`` its packed
+    parameters. Placeholders of the same types when ``tracking`` is not ``"touch"``.
+    """
+    if spec.tracking != "touch":
+        return np.zeros((2, 2, 5)), np.zeros((1, 2)), np.zeros(TS_SIZE)
+    return touch_tables(path, spec.touch), draw_touch_noise(n, rng), spec.touch.pack()
+
+
+def touch_correction(y: np.ndarray, x: np.ndarray, xs: np.ndarray, tables: np.ndarray,
+                     noise: np.ndarray, tsp: np.ndarray, Lt1: float, Lt2: float, Lt3: float,
+                     L1: float, L2: float, L3: float) -> None:
+    """Correct the odometric platform pose in ``y`` and ``xs`` with the touch sensor.
+
+    Parameters
+    ----------
+    y : (12,) array
+        The hardware measurement, updated in place (``y[0:3]``, m, m, rad, W).
+    x : plant state
+        The true robot, which the sensor touches the rail with.
+    xs : array
+        Sensor state; its odometry pose is set to the corrected one.
+    tables, noise, tsp : arrays
+        From :func:`touch_setup` (``noise`` this sample's two values).
+    Lt1, Lt2, Lt3 : float
+        The true link lengths (the sensor's geometry), m.
+    L1, L2, L3 : float
+        The controller's link lengths, m.
+
+    Off the rail (the slider beyond its stroke) ``y`` keeps the odometric pose.
+    """
+    Xt, Yt, tt = link_vectors((x[3], x[4], x[5]), Lt1, Lt2, Lt3)
+    qE = q_WE_t((x[0], x[1], x[2]), math.cos(x[2]), math.sin(x[2]), fk_local_t(Xt, Yt, tt))
+    pE = np.empty(2)
+    pE[0], pE[1] = qE[0], qE[1]
+    g = touch_contact(pE, x[2] + tt, tables, tsp)
+    if g[TC_OK] < 0.5:
+        return
+    rd = touch_readings(g[TC_DE], g[TC_PSI], tsp, noise)
+    # Where the controller believes E and the sensor's pivot are.
+    X, Y, t123 = link_vectors((y[6], y[7], y[8]), L1, L2, L3)
+    fk = fk_local_t(X, Y, t123)
+    qE_hat = q_WE_t((y[0], y[1], y[2]), math.cos(y[2]), math.sin(y[2]), fk)
+    phi3 = y[2] + t123
+    s_star = guide_nearest(tables[0], qE_hat[0] + rd[0] * math.cos(phi3),
+                           qE_hat[1] + rd[0] * math.sin(phi3))
+    xg, yg, hg, kg = guide_point(tables[0], s_star)
+    e = eq47_compensated(rd[0], rd[1], tsp[TS_RR], tsp[TS_B], kg)
+    # The pose of E with these errors relative to the rail point (Eq. 19 inverted) ...
+    phi_E = hg - e[2]
+    cE, sE = math.cos(phi_E), math.sin(phi_E)
+    xE = xg - (cE * e[0] - sE * e[1])
+    yE = yg - (sE * e[0] + cE * e[1])
+    # ... and the platform pose that puts E there with the measured joint angles
+    # (Phi_E = Phi_C + theta123 - pi/2), the heading kept continuous.
+    phi_C = y[2] + wrap_angle(phi_E - t123 + 0.5 * math.pi - y[2])
+    c, s = math.cos(phi_C), math.sin(phi_C)
+    y[0] = xE - (c * fk[0] - s * fk[1])
+    y[1] = yE - (s * fk[0] + c * fk[1])
+    y[2] = phi_C
+    for i in range(3):
+        xs[XS_Q, i] = y[i]

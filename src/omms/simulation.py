@@ -27,7 +27,7 @@ import numpy as np
 from . import controllers, engine, loop, plant
 from .actuators import pack_actuators
 from .hierarchy import HS_SIZE, pack_hierarchy
-from .sensors import sensor_setup
+from .sensors import sensor_setup, touch_setup
 from .disturbance import draw_friction_samples
 from .endeffector import platform_pose_for
 from .loop import COLUMNS
@@ -154,7 +154,9 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     x = initial_plant_state(scenario)
     xc = controllers.initial_state()
     # The sensors draw from a stream of their own, so that they leave the disturbance draws alone.
-    sp, xs = sensor_setup(scenario.sensors, x, T, np.random.default_rng([scenario.seed, 1]))
+    rng_s = np.random.default_rng([scenario.seed, 1])
+    sp, xs = sensor_setup(scenario.sensors, x, T, rng_s)
+    tt, tn, tsp = touch_setup(scenario.sensors, path, n + 1, rng_s)
     hp = pack_hierarchy(scenario.hierarchy, scenario.model_robot, scenario.controller_theta_d)
     hs = np.zeros(HS_SIZE)
     out = np.full((n + 1, len(COLUMNS)), np.nan)
@@ -165,7 +167,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         for k0, k1 in zip(bounds[:-1], bounds[1:]):
             run(int(k0), int(k1), n, x, xc, held, last, xs, hs, out, status, tk, ref, samples, p,
-                mp, gains, opts, act, sp, hp, T, nsub)
+                mp, gains, opts, act, sp, hp, T, nsub, tt, tn, tsp)
             if progress is not None:
                 progress(min(1.0, k1 / (n + 1)))
             if status[0] != loop.RUNNING:

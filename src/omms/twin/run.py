@@ -24,7 +24,7 @@ from ..config import ConfigError
 from ..endeffector import target_point_local
 from ..loop import COLUMNS, COMPLETED, DIVERGED, SINGULAR, BAD_COMMAND, status_message
 from ..path import Path
-from ..sensors import sensor_setup
+from ..sensors import sensor_setup, touch_setup
 from ..hierarchy import HS_SIZE, pack_hierarchy
 from .model import ARM_JOINTS, WHEEL_JOINTS, build_mjcf
 
@@ -114,6 +114,7 @@ def simulate_twin(scenario, progress=None, duration=None):
     k_ = engine.get(scenario.engine).__dict__      # compiled (or reference) kernels
     ctrl, sens, act_mod = k_["controllers"], k_["hardware_measurement"], k_["saturate"]
     ideal, write_row, plant_k = k_["ideal_measurement"], k_["write_row"], k_["plant"]
+    touch_fix = k_["touch_correction"]
     setpoints, slave_step = k_["slave_setpoints"], k_["slave_step"]
     T = scenario.sim.dt_control
     n = run_steps(scenario, duration)
@@ -127,7 +128,10 @@ def simulate_twin(scenario, progress=None, duration=None):
     x = initial_plant_state(scenario)
     twin = TwinPlant(scenario, x)
     xc = controllers.initial_state()
-    sp, xs = sensor_setup(scenario.sensors, x, T, np.random.default_rng([scenario.seed, 1]))
+    rng_s = np.random.default_rng([scenario.seed, 1])
+    sp, xs = sensor_setup(scenario.sensors, x, T, rng_s)
+    tt, tn, tsp = touch_setup(scenario.sensors, Path(scenario.path), n + 1, rng_s)
+    touch = scenario.sensors.tracking == "touch"
     hardware = scenario.sensors.mode == "hardware"
     pP = target_point_local(gains[controllers.G_THD], p[plant.P_L1], p[plant.P_L2], p[plant.P_L3])
     known = opts[controllers.O_DIST] == controllers.D_KNOWN
@@ -163,6 +167,9 @@ def simulate_twin(scenario, progress=None, duration=None):
         t = tk[k]
         x = twin.state()
         y = sens(x, xs, sp, mp[plant.P_L], mp[plant.P_R]) if hardware else ideal(x)
+        if touch:
+            touch_fix(y, x, xs, tt, tn[k], tsp, p[plant.P_L1], p[plant.P_L2], p[plant.P_L3],
+                      mp[plant.P_L1], mp[plant.P_L2], mp[plant.P_L3])
         taud = plant_k.arm_disturbance(t, p)
         if known:
             d_known[0:3] = taud
