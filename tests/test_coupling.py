@@ -127,3 +127,22 @@ def test_coupled_accelerations_match_mujoco_forward_dynamics():
         assert np.allclose(ddq[0:2], d.qacc[0:2], rtol=2e-3, atol=1e-4)
         assert ddq[2] == pytest.approx(d.qacc[5], rel=2e-3, abs=1e-4)
         assert np.allclose(ddth, d.qacc[arm_v], rtol=2e-3, atol=1e-3)
+
+
+def test_the_paper_law_needs_the_coupling_in_its_model_on_a_coupled_plant():
+    """docs/paper-notes.md, "The decoupled models": the paper's law diverges on the coupled
+    analytic plant; with the coupling in its model it runs."""
+    bare = omms.simulate(omms.load("paper", ["robot.coupled=true"]), duration=3.0)
+    assert not bare.completed and bare.t[-1] < 1.5
+    both = omms.simulate(omms.load("paper", ["robot.coupled=true", "controller.coupling=model"]),
+                         duration=20.0)
+    assert both.completed
+    assert np.abs(both["e1"][both.t > 10]).max() < 0.01
+    # And a coupled model on the decoupled plant is as wrong the other way round.
+    wrong = omms.simulate(omms.load("paper", ["controller.coupling=model"]), duration=3.0)
+    assert not wrong.completed
+
+
+def test_experiment_coupled_runs_on_the_twin():
+    r = omms.simulate(omms.load("experiment_coupled"), duration=6.0)
+    assert r.completed and np.abs(r["e1"][r.t > 3]).max() < 0.05
