@@ -153,7 +153,10 @@ def main() -> None:
         results["first_call_cold_cache_s"] = first_call(cold)
     results["first_call_warm_cache_s"] = first_call(None)
     results["peak_memory_mb"] = peak_memory_mb()
-    results["batch_paper_runs_per_minute"] = batch_throughput(4 * (os.cpu_count() or 1))
+    # A short batch is dominated by starting the workers (imports, loading the numba cache);
+    # a study's thousands of runs see the sustained rate.
+    results["batch_paper_runs_per_minute_short"] = batch_throughput(4 * (os.cpu_count() or 1))
+    results["batch_paper_runs_per_minute"] = batch_throughput(300)
     flops = scalar_flops()
     fps = flops_per_step(sc.load("paper").sim.substeps)
     results["floor"] = {"flops_per_step_estimate": fps, "machine_scalar_flops": flops,
@@ -170,8 +173,10 @@ def main() -> None:
         ("ratio reference / compiled (same process)", f"{per_ref / per_cmp:.0f}"),
         ("first call, cold cache (fresh process)", f"{results['first_call_cold_cache_s']:.1f} s"),
         ("first call, warm cache (fresh process)", f"{results['first_call_warm_cache_s']:.2f} s"),
-        ("batch: full paper runs per minute, all cores",
+        ("batch: full paper runs per minute, all cores (300 runs)",
          f"{results['batch_paper_runs_per_minute']:.0f}"),
+        (f"batch: the same for {4 * (os.cpu_count() or 1)} runs, worker start-up included",
+         f"{results['batch_paper_runs_per_minute_short']:.0f}"),
         ("peak memory of one run", f"{results['peak_memory_mb']:.0f} MB"),
         ("floor: flops per step (estimate)", f"{fps}"),
         ("floor: measured scalar speed", f"{flops / 1e9:.2f} Gflop/s"),

@@ -19,7 +19,8 @@ import numpy as np
 
 from .path import Path
 
-__all__ = ["TRANSIENT", "settling_time", "moving_average", "metrics", "claims", "phase_masks"]
+__all__ = ["TRANSIENT", "settling_time", "moving_average", "columns", "metrics", "claims",
+           "phase_masks"]
 
 TRANSIENT = 10.0        # s
 SETTLE_FRACTION = 0.05
@@ -107,9 +108,16 @@ def _rms(x) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if x.size else float("nan")
 
 
+def columns(result) -> "_Columns":
+    """The columns of ``result`` read out once, for :func:`metrics` and :func:`claims` to share."""
+    return result if isinstance(result, _Columns) else _Columns(result)
+
+
 def metrics(result) -> dict:
-    """Per-signal metrics: max and RMS after the transient, and settling times (SI units)."""
-    result = _Columns(result)
+    """Per-signal metrics: max and RMS after the transient, and settling times (SI units).
+
+    ``result`` is a SimulationResult or its :func:`columns`."""
+    result = columns(result)
     t = result.t
     out = {}
     for name in ("e1", "e2", "e3", "e4", "e5", "e6", "ev1", "ev2", "ev3", "Sv1", "Sv2", "Sv3",
@@ -141,9 +149,10 @@ def _round(x, n=6):
 def claims(result) -> list[dict]:
     """Each numeric claim of Section 5.1 with what this run measured.
 
-    ``holds`` applies the tolerance stated in each entry's ``note``.
+    ``holds`` applies the tolerance stated in each entry's ``note``. ``result`` is a
+    SimulationResult or its :func:`columns`.
     """
-    result = _Columns(result)
+    result = columns(result)
     t = result.t
     T = result.scenario.sim.dt_control
     nav = int(round(AVERAGE_WINDOW / T))

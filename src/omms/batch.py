@@ -191,15 +191,16 @@ def _flat_metrics(m: dict) -> dict:
 
 def run_one(scenario_toml: str, run_id: int, drawn: dict, duration: float | None = None) -> dict:
     """Simulate one run (given as TOML text, so that it travels to any worker) -> table row."""
-    from .analysis import claims, metrics
+    from .analysis import claims, columns, metrics
     from .simulation import simulate
     scen = loads(scenario_toml)
     t0 = time.perf_counter()
     res = simulate(scen, duration=duration)
     row = {"run": run_id, "seed": scen.seed, **drawn, "status": res.status,
            "wall_time_s": time.perf_counter() - t0, "claims_holding": 0}
-    row.update(_flat_metrics(metrics(res)))
-    row["claims_holding"] = sum(1 for c in claims(res) if c["holds"])
+    cols = columns(res)      # read the columns once for both
+    row.update(_flat_metrics(metrics(cols)))
+    row["claims_holding"] = sum(1 for c in claims(cols) if c["holds"])
     return row
 
 

@@ -10,6 +10,7 @@ a bad scenario never becomes a traceback or a silently wrong run.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import typing
 from dataclasses import field
@@ -112,13 +113,19 @@ def _type_check(path: str, tp: Any, v: Any) -> Any:
     raise TypeError(f"unsupported field type {tp!r} at {path}")
 
 
+@functools.lru_cache(maxsize=None)
+def _type_hints(cls: type) -> dict:
+    # Resolving the annotations is the slow part of loading a scenario; classes do not change.
+    return typing.get_type_hints(cls)
+
+
 def from_dict(cls: type, data: Mapping[str, Any], path: str = "") -> Any:
     """Build the frozen dataclass ``cls`` from ``data``, validating every field.
 
     Missing keys take the field's default; unknown keys, wrong types and failed
     checks raise :class:`ConfigError` naming the dotted field path.
     """
-    hints = typing.get_type_hints(cls)
+    hints = _type_hints(cls)
     names = {f.name: f for f in dataclasses.fields(cls)}
     for key in data:
         if key not in names:
