@@ -51,17 +51,7 @@ def test_arm_on_a_moving_base_matches_mujoco():
         tau = M1 @ ddth + V_fixed + np.array(coupling.base_motion_torques(
             tuple(M1.ravel()), V_moving, V_fixed, phi, th, dw, a_C[0], a_C[1], coef))
         assert np.allclose(f[arm_v], tau, atol=2e-5)
-        # The platform's own inertia, from MuJoCo's bodies (all but the links), about C.
-        links = {m.body(f"link{i}").id for i in (1, 2, 3)}
-        mp, Ip = 0.0, 0.0
-        C = d.body("platform").xpos
-        for b in range(1, m.nbody):
-            if b in links:
-                continue
-            R = d.ximat[b].reshape(3, 3)
-            r = d.xipos[b] - C
-            mp += m.body_mass[b]
-            Ip += (R @ np.diag(m.body_inertia[b]) @ R.T)[2, 2] + m.body_mass[b] * (r[0] ** 2 + r[1] ** 2)
+        mp, Ip = _platform_inertia(m, d)
         push = coupling.arm_reaction(phi, th, w, dth, dw, ddth, a_C[0], a_C[1], f[arm_v[0]], coef,
                                      m_arm)
         # Platform: its own inertia (centripetal terms vanish, C is its centre of mass) plus

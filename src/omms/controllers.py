@@ -224,13 +224,14 @@ def _switch(s: float, delta: float, mode: int) -> float:
     return sat(s, delta)
 
 
-def _observe(prev_a, prev_p, th, dth, dqC, phi, S, C, u_applied, xc, M1, V1, G1, mp, gains,
-             T, coupled):
+def _observe(prev_a, prev_p, th, trig, dth, dqC, phi, S, C, u_applied, xc, M1, V1, G1, mp,
+             gains, T, coupled):
     """One update of the disturbance observer (see :class:`ControllerSpec`).
 
     ``prev_a, prev_p`` are the last estimates of tau_1d (N m) and f_d (N, N, N m);
     ``S, C`` the wheel directions at the measured heading (omms.platform),
-    ``M1, V1, G1`` the model's arm terms in tuple form (omms.arm). With
+    ``trig`` from omms.arm.joint_trig(th) and ``M1, V1, G1`` the model's arm terms
+    in tuple form (omms.arm). With
     ``coupled`` the coupling terms (omms.coupling), at the measured accelerations,
     are part of the model. Returns the new estimates as two 3-tuples.
     """
@@ -245,7 +246,6 @@ def _observe(prev_a, prev_p, th, dth, dqC, phi, S, C, u_applied, xc, M1, V1, G1,
              alpha * gen[1] - 1.5 * beta * dqC[1] - mp[P_M] * dv[1],
              alpha * gen[2] - 3.0 * beta * Lp * Lp * dqC[2] - mp[P_I] * dv[2])
     if coupled:
-        trig = arm.joint_trig(th)
         V1m = arm.coriolis_t(trig, (dth[0] + dqC[2], dth[1], dth[2]), mp[P_M1], mp[P_M2],
                              mp[P_M3], mp[P_L1], mp[P_L2], mp[P_L3], mp[P_PRINTED] != 0.0)
         coef = coupling.moment_coefficients(mp[P_M1], mp[P_M2], mp[P_M3], mp[P_L1], mp[P_L2],
@@ -329,8 +329,9 @@ def paper_step_into(y, ref, d_known, u_applied, xc, mp, gains, opts, T, cmd, xc_
     elif mode == D_OBSERVER:
         dist_a, dist_p = vec3(xc, 11), vec3(xc, 14)
         if started:
-            dist_a, dist_p = _observe(dist_a, dist_p, th, dth, dqC, qC[2], Sw, Cw, u_applied, xc,
-                                      M1, V1, G1, mp, gains, T, opts[O_COUP] == 1)
+            dist_a, dist_p = _observe(dist_a, dist_p, th, trig, dth, dqC, qC[2], Sw, Cw,
+                                      u_applied, xc, M1, V1, G1, mp, gains, T,
+                                      opts[O_COUP] == 1)
 
     X, Y, t123 = arm.link_vectors(th, L1, L2, L3)
     pE = arm.fk_local_t(X, Y, t123)

@@ -219,9 +219,7 @@ def touch_correction(y: np.ndarray, x: np.ndarray, xs: np.ndarray, tables: np.nd
     """
     Xt, Yt, tt = link_vectors((x[3], x[4], x[5]), Lt1, Lt2, Lt3)
     qE = q_WE_t((x[0], x[1], x[2]), math.cos(x[2]), math.sin(x[2]), fk_local_t(Xt, Yt, tt))
-    pE = np.empty(2)
-    pE[0], pE[1] = qE[0], qE[1]
-    g = touch_contact(pE, x[2] + tt, tables, tsp)
+    g = touch_contact(qE, x[2] + tt, tables, tsp)
     if g[TC_OK] < 0.5:
         return
     rd = touch_readings(g[TC_DE], g[TC_PSI], tsp, noise)
