@@ -1,0 +1,53 @@
+"""Write the golden time series of every built-in scenario (run only to accept a change).
+
+Usage: python tests/golden/make_golden.py
+
+For each built-in it runs the scenario with the compiled engine (analytic
+plants: the whole path; the MuJoCo twin: the first ``TWIN_DURATION`` s) and
+stores, in ``tests/golden/NAME.npz``, the rows listed by :func:`golden_rows`
+(the first 20 control steps, then every 500th, and the last), with the column
+names, the run's status and its metrics and claims (omms.analysis). ``tests/test_golden.py`` reruns each scenario and
+compares. The files were first written at commit 043d4f2, before the kernel
+redesign of issue 9; regenerating them moves the reference, so a commit that
+does must say by how much and why the numbers moved.
+"""
+import json
+import os
+import sys
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+TWIN_DURATION = 20.0
+DENSE, EVERY = 20, 500
+
+
+def golden_rows(n: int) -> np.ndarray:
+    """Indices of the stored rows of a run of ``n`` rows."""
+    k = np.arange(n)
+    keep = (k < DENSE) | (k % EVERY == 0) | (k == n - 1)
+    return k[keep]
+
+
+def golden_duration(scenario):
+    """Simulated time of the golden run of ``scenario`` (None: the whole path)."""
+    return None if scenario.plant == "analytic" else TWIN_DURATION
+
+
+def main(names=None):
+    import omms
+    from omms import analysis, scenario as sc
+    for name in names or sc.builtin_names():
+        s = sc.load(name)
+        r = omms.simulate(s, duration=golden_duration(s))
+        rows = golden_rows(r.t.size)
+        summary = json.dumps({"metrics": analysis.metrics(r), "claims": analysis.claims(r)})
+        np.savez_compressed(os.path.join(HERE, f"{name}.npz"), rows=rows,
+                            data=np.asarray(r.data)[rows], columns=np.array(r.columns),
+                            status=np.array(r.status), n=np.array(r.t.size),
+                            summary=np.array(summary))
+        print(f"{name}: {r.t.size} rows, {rows.size} stored, {r.status}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

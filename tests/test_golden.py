@@ -1,0 +1,76 @@
+"""Every built-in scenario against its golden time series (tests/golden, written at 043d4f2).
+
+The golden files hold decimated rows of each built-in's run (the whole path on the
+analytic plant, the first 20 s on the MuJoCo twin), its status and its metrics and
+claims. A redesign must reproduce them: every column within 1e-12 of its own scale
+(the largest magnitude it reaches in the stored rows), NaN where they are NaN.
+"""
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+import omms
+from omms import analysis, scenario as sc
+
+HERE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "golden")
+RTOL = 1e-12
+
+
+def _golden(name):
+    with np.load(os.path.join(HERE, f"{name}.npz")) as z:
+        return {k: z[k] for k in z.files}
+
+
+def _duration(scenario):
+    return None if scenario.plant == "analytic" else 20.0
+
+
+def _close(a, b, scale):
+    both_nan = np.isnan(a) & np.isnan(b)
+    same = (a == b) | both_nan
+    return same | (np.abs(a - b) <= RTOL * scale)
+
+
+def _compare_numbers(got, want, path=""):
+    """Nested metrics/claims: numbers within RTOL relative, everything else equal."""
+    if isinstance(want, dict):
+        assert set(got) == set(want), path
+        for k in want:
+            _compare_numbers(got[k], want[k], f"{path}.{k}")
+    elif isinstance(want, list):
+        assert len(got) == len(want), path
+        for i, (g, w) in enumerate(zip(got, want)):
+            _compare_numbers(g, w, f"{path}[{i}]")
+    elif isinstance(want, float) and not isinstance(want, bool):
+        if math.isnan(want):
+            assert math.isnan(got), path
+        else:
+            assert got == pytest.approx(want, rel=RTOL, abs=1e-300), path
+    else:
+        assert got == want, path
+
+
+@pytest.mark.parametrize("name", sc.builtin_names())
+def test_builtin_reproduces_its_golden_time_series(name):
+    g = _golden(name)
+    s = sc.load(name)
+    if s.plant == "mujoco":
+        pytest.importorskip("mujoco")
+    r = omms.simulate(s, duration=_duration(s))
+    assert r.status == str(g["status"])
+    assert r.t.size == int(g["n"])
+    rows = g["rows"]
+    for j, col in enumerate(g["columns"]):
+        want = g["data"][:, j]
+        got = np.asarray(r[str(col)])[rows]
+        finite = want[np.isfinite(want)]
+        scale = float(np.max(np.abs(finite))) if finite.size else 0.0
+        ok = _close(got, want, scale)
+        assert ok.all(), (f"{col}: {np.count_nonzero(~ok)} rows differ, worst "
+                          f"{np.nanmax(np.abs(got - want)):.3e} against scale {scale:.3e}")
+    summary = json.loads(str(g["summary"]))
+    _compare_numbers(json.loads(json.dumps(analysis.metrics(r))), summary["metrics"], "metrics")
+    _compare_numbers(json.loads(json.dumps(analysis.claims(r))), summary["claims"], "claims")
