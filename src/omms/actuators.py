@@ -13,17 +13,17 @@ joint_torque_limit     N m     clip each joint torque; 0 = none
 delay_steps            1       0, or 1: the command of t_k acts from t_k+1
 =====================  ======  ===========================================
 
-:func:`joint_torque_limit` derives a torque limit from the arm motors' data.
+:func:`joint_torque_limit` derives a torque limit from the arm motors' data. The
+limits themselves are applied by the kernels (omms.kernels.actuators).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
 
 from .config import ConfigError, nonnegative, param
 
-__all__ = ["ActuatorSpec", "saturate", "joint_torque_limit", "pack_actuators"]
+__all__ = ["ActuatorSpec", "joint_torque_limit"]
 
 
 def joint_torque_limit(power_w: float = 50.8, voltage_v: float = 24.0, gear: float = 144.0,
@@ -51,30 +51,3 @@ class ActuatorSpec:
     def __post_init__(self):
         if self.delay_steps > 1:
             raise ConfigError("delay_steps", "must be 0 or 1")
-
-
-def pack_actuators(spec: ActuatorSpec) -> np.ndarray:
-    """``[u_limit, tau1_limit, tau2_limit, tau3_limit, delay_steps]`` as a float array."""
-    return np.array([spec.wheel_voltage_limit, *spec.joint_torque_limit, spec.delay_steps],
-                    dtype=np.float64)
-
-
-def saturate(cmd: np.ndarray, act: np.ndarray, flags: np.ndarray) -> int:
-    """Clip ``cmd = [u1, u2, u3, tau1, tau2, tau3]`` in place to the limits in ``act``.
-
-    Sets ``flags[i] = 1`` for each channel clipped (and leaves the others as they
-    are). Returns the number of channels clipped.
-    """
-    n = 0
-    for i in range(6):
-        lim = act[0] if i < 3 else act[i - 2]
-        if lim > 0.0:
-            if cmd[i] > lim:
-                cmd[i] = lim
-                n += 1
-                flags[i] = 1.0
-            elif cmd[i] < -lim:
-                cmd[i] = -lim
-                n += 1
-                flags[i] = 1.0
-    return n

@@ -34,10 +34,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import nonnegative, one_of, param, positive
+from .kernels.records import Friction, enum_names
 
 __all__ = ["FRICTION_MODELS", "DisturbanceSpec", "draw_friction_samples"]
 
-FRICTION_MODELS = ("none", "random", "binary", "coulomb", "constant", "slip")
+FRICTION_MODELS = enum_names(Friction)
 
 
 @dataclass(frozen=True)
@@ -59,7 +60,8 @@ class DisturbanceSpec:
 
     @property
     def friction_code(self) -> int:
-        return FRICTION_MODELS.index(self.friction)
+        """The kernels' Friction code of the model."""
+        return int(Friction[self.friction.upper()])
 
 
 def draw_friction_samples(spec: DisturbanceSpec, n_steps: int, rng: np.random.Generator,

@@ -1,15 +1,13 @@
 """Physical parameters of the OMMS (Table 1 of the paper), in SI units.
 
-Each field cites its source.  The records are frozen and validated; the
-simulation hands them to the pure model functions as flat float arrays
-(:meth:`RobotParams.plant_vector`) so that the hot path stays plain array code.
+Each field cites its source. The records are frozen and validated; omms.pack
+turns them into the kernels' Robot record (omms.kernels.records).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
-import numpy as np
 
 from .config import ConfigError, nonnegative, one_of, param, positive
 
@@ -101,11 +99,6 @@ class RobotParams:
     arm: ArmParams = ArmParams()
     coupled: bool = param(False, "", "the analytic plant with the arm-platform coupling "
                           "(omms.coupling); the paper's Eqs. 12 and 18 leave it out")
-
-    def plant_vector(self) -> np.ndarray:
-        """Flat float64 parameter array in the order of :data:`omms.plant.PARAM_NAMES`."""
-        from .plant import pack_params
-        return pack_params(self)
 
     @property
     def posture_offset_D(self) -> float:

@@ -52,6 +52,8 @@ which are the paper's Section 5.1 values; units in the key name or below)::
     omega_dot = "commanded"        # commanded | difference | zero
     phi_dot_E = "commanded"        # commanded | measured
     switching = "sat"              # sat (Eq. 44-46) | sign (Eq. 26, 40) | none (computed torque)
+    law = ""                       # "" (the built-in 'kind') | "FILE.py:CLASS" | "package.module:CLASS"
+                                   # a Python law (docs/controllers.md)
     [controller.gains]             # omms.controllers.Gains
     K = [1.7, 1.7, 1.7]  ...
     observer_bandwidth = [30.0, 30.0]  # rad/s, arm and platform
@@ -66,10 +68,12 @@ which are the paper's Section 5.1 values; units in the key name or below)::
 
     [sensors]                      # omms.sensors.SensorSpec
     mode = "ideal"                 # "ideal" (the paper) | "hardware" (encoders, pots, odometry)
+    tracking = "odometry"          # "odometry" | "touch" (Eq. 47 corrects the odometry)
     pot_startup_samples = 100      # potentiometer readings averaged at power-up
-    [sensors.joint]                # omms.joint_sensors.JointSensorSpec (resolutions, gears)
-    [sensors.velocity]             # omms.velocity_estimation.VelocityEstimatorSpec
+    [sensors.joint]                # omms.sensors.JointSensorSpec (resolutions, gears)
+    [sensors.velocity]             # omms.sensors.VelocityEstimatorSpec
     method = "difference"          # difference | lowpass | alpha_beta
+    [sensors.touch]                # omms.sensors.TouchSensorSpec (rollers, slider, pots)
 
     [hierarchy]                    # omms.hierarchy.HierarchySpec (Section 4.4)
     enabled = false                # master + slave servo loops
@@ -108,6 +112,7 @@ built-in name or a file path, then ``--set``-style overrides.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib.resources
 import os
 import tomllib
@@ -124,7 +129,7 @@ from .sensors import SensorSpec
 from .controllers import ControllerSpec
 from .disturbance import DisturbanceSpec
 from .params import RobotParams
-from .path import PathSpec
+from .path import Path, PathSpec
 from .twin.model import TwinSpec
 
 __all__ = ["InitialState", "ModelSpec", "SimSpec", "Scenario", "builtin_names", "load",
@@ -208,6 +213,11 @@ class Scenario:
         if self.controller.kind == "pid" and not self.hierarchy.enabled:
             raise ConfigError("controller.kind", "the PID baseline needs hierarchy.enabled = true "
                               "(its loops are the slaves)")
+
+    @functools.cached_property
+    def path_model(self) -> Path:
+        """The path of ``path``, evaluated (built once per scenario)."""
+        return Path(self.path)
 
     @property
     def model_robot(self) -> RobotParams:

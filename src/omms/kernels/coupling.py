@@ -38,11 +38,13 @@ from __future__ import annotations
 
 import math
 
-from .linalg3 import solve3_t
+from . import kernel
+from .linalg3 import solve3
 
 __all__ = ["moment_coefficients", "base_motion_torques", "arm_reaction", "coupled_accelerations"]
 
 
+@kernel
 def moment_coefficients(m1: float, m2: float, m3: float, L1: float, L2: float, L3: float):
     """``(a_1, a_2, a_3)`` (kg m) of the arm's first mass moment ``c = sum a_k u(psi_k)``.
 
@@ -52,6 +54,7 @@ def moment_coefficients(m1: float, m2: float, m3: float, L1: float, L2: float, L
     return (L1 * (0.5 * m1 + m2 + m3), L2 * (0.5 * m2 + m3), L3 * 0.5 * m3)
 
 
+@kernel
 def base_motion_torques(M1, V1_moving, V1_fixed, phi: float, theta, dd_phi: float,
                         ax: float, ay: float, coef):
     """Joint torques (N m) the platform's motion puts on the arm (for the motors to supply).
@@ -59,7 +62,7 @@ def base_motion_torques(M1, V1_moving, V1_fixed, phi: float, theta, dd_phi: floa
     Parameters
     ----------
     M1 : 9-tuple
-        The arm's inertia matrix at ``theta``, row-major (kg m^2; omms.arm.mass_matrix_t).
+        The arm's inertia matrix at ``theta``, row-major (kg m^2; omms.kernels.arm.mass_matrix).
     V1_moving, V1_fixed : 3-tuples
         ``V1(theta, dtheta + e1 dPhi_C)`` and ``V1(theta, dtheta)`` (N m).
     phi : float
@@ -91,6 +94,7 @@ def base_motion_torques(M1, V1_moving, V1_fixed, phi: float, theta, dd_phi: floa
             M1[6] * dd_phi + V1_moving[2] - V1_fixed[2] + p3)
 
 
+@kernel
 def arm_reaction(phi: float, theta, d_phi: float, dtheta, dd_phi: float, ddtheta, ax: float,
                  ay: float, tau1: float, coef, m_arm: float):
     """The arm's push on the platform as an Eq. 14-style disturbance ``f_d`` (N, N, N m).
@@ -130,6 +134,7 @@ def arm_reaction(phi: float, theta, d_phi: float, dtheta, dd_phi: float, ddtheta
     return (fx, fy, tau1)
 
 
+@kernel
 def coupled_accelerations(phi: float, d_phi: float, theta, dtheta, gen, tau_net, M1, V1_moving,
                           m: float, I: float, coef, m_arm: float):
     """Accelerations of the coupled robot: platform ``(a_x, a_y, ddPhi_C)`` and ``ddtheta``.
@@ -183,9 +188,9 @@ def coupled_accelerations(phi: float, d_phi: float, theta, dtheta, gen, tau_net,
           tau_net[1] - V1_moving[1] - M1[3] * dd_phi,
           tau_net[2] - V1_moving[2] - M1[6] * dd_phi)
     # Schur complement on a_C: (mt I2 - Jc M1^-1 Jc^T) a_C = r_xy - Jc M1^-1 r_a.
-    z = solve3_t(M1, ra)
-    yx = solve3_t(M1, (j1x, j2x, j3x))
-    yy = solve3_t(M1, (j1y, j2y, j3y))
+    z = solve3(M1, ra)
+    yx = solve3(M1, (j1x, j2x, j3x))
+    yy = solve3(M1, (j1y, j2y, j3y))
     mt = m + m_arm
     a11 = mt - (j1x * yx[0] + j2x * yx[1] + j3x * yx[2])
     a12 = -(j1x * yy[0] + j2x * yy[1] + j3x * yy[2])

@@ -20,24 +20,19 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
+from . import kernel
+from .linalg3 import solve3
 
-from .linalg3 import array3, array33, solve3_t
+__all__ = ["link_vectors", "fk_local", "jacobian", "jacobian_det", "joint_trig",
+           "mass_matrix", "coriolis", "gravity", "mass_matrix_derived", "coriolis_derived",
+           "mass_matrix_printed", "coriolis_printed", "gravity_printed", "joint_accelerations"]
 
-__all__ = ["fk_local", "jacobian", "jacobian_det", "mass_matrix", "coriolis", "gravity",
-           "mass_matrix_derived", "coriolis_derived", "mass_matrix_printed",
-           "coriolis_printed", "gravity_printed", "joint_accelerations", "link_vectors",
-           "fk_local_t", "jacobian_t", "joint_trig", "mass_matrix_t", "coriolis_t", "gravity_t",
-           "joint_accelerations_t"]
-
-#: Inlined into its callers by the compiled engine (omms.engine): the plant's right-hand side.
-INLINE = ("joint_accelerations_t",)
-
-# Tuple forms (omms.linalg3) do the work and allocate nothing; the array forms
-# call them.  Angles enter through link_vectors (kinematics) and joint_trig
-# (dynamics), so a caller that needs several quantities computes them once.
+# Angles enter through link_vectors (kinematics) and joint_trig (dynamics), so a
+# caller that needs several quantities computes them once. Matrices are row-major
+# 9-tuples (omms.kernels.linalg3).
 
 
+@kernel
 def link_vectors(theta, L1: float, L2: float, L3: float):
     """``(X, Y, theta123)``: the links as vectors in P (m) and link 3's direction (rad).
 
@@ -51,35 +46,30 @@ def link_vectors(theta, L1: float, L2: float, L3: float):
             (L1 * math.sin(t1), L2 * math.sin(t12), L3 * math.sin(t123)), t123)
 
 
-def fk_local_t(X, Y, t123: float):
-    """:func:`fk_local` in tuple form, from :func:`link_vectors`."""
+@kernel
+def fk_local(X, Y, t123: float):
+    """``1q_E = [x_E, y_E, phi_E]`` of Eq. 16: E in the platform frame (m, m, rad).
+
+    From :func:`link_vectors`.
+    """
     return (X[0] + X[1] + X[2], Y[0] + Y[1] + Y[2], t123)
 
 
-def jacobian_t(X, Y):
-    """:func:`jacobian` as a row-major 9-tuple, from :func:`link_vectors`."""
+@kernel
+def jacobian(X, Y):
+    """Jacobian ``J`` of Eq. 17 (9-tuple): ``d(1q_E)/dt = J dtheta`` in P. From :func:`link_vectors`."""
     return (-Y[2] - Y[1] - Y[0], -Y[2] - Y[1], -Y[2],
             X[2] + X[1] + X[0], X[2] + X[1], X[2],
             1.0, 1.0, 1.0)
 
 
-def fk_local(theta: np.ndarray, L1: float, L2: float, L3: float) -> np.ndarray:
-    """``1q_E = [x_E, y_E, phi_E]`` of Eq. 16: end-effector in the platform frame (m, m, rad)."""
-    X, Y, t123 = link_vectors(theta, L1, L2, L3)
-    return array3(fk_local_t(X, Y, t123))
-
-
-def jacobian(theta: np.ndarray, L1: float, L2: float, L3: float) -> np.ndarray:
-    """Jacobian ``J`` of Eq. 17: ``d(1q_E)/dt = J dtheta`` in the platform frame."""
-    X, Y, _ = link_vectors(theta, L1, L2, L3)
-    return array33(jacobian_t(X, Y))
-
-
-def jacobian_det(theta: np.ndarray, L1: float, L2: float) -> float:
+@kernel
+def jacobian_det(theta, L1: float, L2: float) -> float:
     """``det J = L1 L2 sin(theta2)`` (m^2): zero when links 1 and 2 are aligned (after Eq. 21)."""
     return L1 * L2 * math.sin(theta[1])
 
 
+@kernel
 def joint_trig(theta):
     """``(c2, c3, c23, s2, s3, s23)``: cosines and sines of theta2, theta3 and theta2 + theta3.
 
@@ -92,6 +82,7 @@ def joint_trig(theta):
     return (c2, c3, c2 * c3 - s2 * s3, s2, s3, s2 * c3 + c2 * s3)
 
 
+@kernel
 def _derived_coefficients(m1, m2, m3, L1, L2, L3):
     # Constant parts of M and the amplitudes of its cos(theta2), cos(theta2+theta3)
     # and cos(theta3) terms (see module docstring and tests/test_arm.py).
@@ -104,7 +95,12 @@ def _derived_coefficients(m1, m2, m3, L1, L2, L3):
     return k11, k22, k33, a2, a23, a3
 
 
-def _mass_matrix_derived_t(trig, m1, m2, m3, L1, L2, L3):
+@kernel
+def mass_matrix_derived(trig, m1, m2, m3, L1, L2, L3):
+    """Inertia matrix ``M1(theta)`` from Lagrange's equations (point masses), kg m^2.
+
+    ``trig`` from :func:`joint_trig`.
+    """
     k11, k22, k33, a2, a23, a3 = _derived_coefficients(m1, m2, m3, L1, L2, L3)
     c2, c3, c23 = trig[0], trig[1], trig[2]
     M00 = k11 + 2.0 * a2 * c2 + 2.0 * a23 * c23 + 2.0 * a3 * c3
@@ -115,12 +111,13 @@ def _mass_matrix_derived_t(trig, m1, m2, m3, L1, L2, L3):
     return (M00, M01, M02, M01, M11, M12, M02, M12, k33)
 
 
-def mass_matrix_derived(theta, m1, m2, m3, L1, L2, L3) -> np.ndarray:
-    """Inertia matrix ``M1(theta)`` from Lagrange's equations (point masses), kg m^2."""
-    return array33(_mass_matrix_derived_t(joint_trig(theta), m1, m2, m3, L1, L2, L3))
+@kernel
+def coriolis_derived(trig, dtheta, m1, m2, m3, L1, L2, L3):
+    """Centripetal and Coriolis torques ``V1(theta, dtheta)`` (N m) from the same Lagrangian.
 
-
-def _coriolis_derived_t(trig, dtheta, m1, m2, m3, L1, L2, L3):
+    ``V1_i = sum_jk (dM_ij/dtheta_k - 1/2 dM_jk/dtheta_i) dtheta_j dtheta_k``;
+    M depends on theta2 and theta3 only.
+    """
     _, _, _, a2, a23, a3 = _derived_coefficients(m1, m2, m3, L1, L2, L3)
     s2, s3, s23 = trig[3], trig[4], trig[5]
     # dM/dtheta2 and dM/dtheta3 (symmetric), upper triangle entries.
@@ -148,16 +145,9 @@ def _coriolis_derived_t(trig, dtheta, m1, m2, m3, L1, L2, L3):
     return (mdw0, mdw1 - 0.5 * q2, mdw2 - 0.5 * q3)
 
 
-def coriolis_derived(theta, dtheta, m1, m2, m3, L1, L2, L3) -> np.ndarray:
-    """Centripetal and Coriolis torques ``V1(theta, dtheta)`` (N m) from the same Lagrangian.
-
-    ``V1_i = sum_jk (dM_ij/dtheta_k - 1/2 dM_jk/dtheta_i) dtheta_j dtheta_k``;
-    M depends on theta2 and theta3 only, through the terms listed above.
-    """
-    return array3(_coriolis_derived_t(joint_trig(theta), dtheta, m1, m2, m3, L1, L2, L3))
-
-
-def _mass_matrix_printed_t(trig, m1, m2, m3, Lo):
+@kernel
+def mass_matrix_printed(trig, m1, m2, m3, Lo):
+    """``M1`` exactly as printed in the appendix (symmetric, not always positive definite)."""
     L2o = Lo * Lo
     c2, c3, c23 = trig[0], trig[1], trig[2]
     M00 = ((m1 + 5 * m2 + 9 * m3) * L2o / 4 + (m2 / 2 + m3) * L2o * c2
@@ -170,12 +160,9 @@ def _mass_matrix_printed_t(trig, m1, m2, m3, Lo):
     return (M00, M01, M02, M01, M11, M12, M02, M12, M22)
 
 
-def mass_matrix_printed(theta, m1, m2, m3, Lo) -> np.ndarray:
-    """``M1`` exactly as printed in the appendix (symmetric, not always positive definite)."""
-    return array33(_mass_matrix_printed_t(joint_trig(theta), m1, m2, m3, Lo))
-
-
-def _coriolis_printed_t(trig, dtheta, m1, m2, m3, Lo):
+@kernel
+def coriolis_printed(trig, dtheta, m1, m2, m3, Lo):
+    """``V1`` exactly as printed in the appendix (V11, V21, V31), N m."""
     L2o = Lo * Lo
     s2, s3, s23 = trig[3], trig[4], trig[5]
     w1, w2, w3 = dtheta[0], dtheta[1], dtheta[2]
@@ -193,12 +180,9 @@ def _coriolis_printed_t(trig, dtheta, m1, m2, m3, Lo):
     return (v1, v2, v3)
 
 
-def coriolis_printed(theta, dtheta, m1, m2, m3, Lo) -> np.ndarray:
-    """``V1`` exactly as printed in the appendix (V11, V21, V31), N m."""
-    return array3(_coriolis_printed_t(joint_trig(theta), dtheta, m1, m2, m3, Lo))
-
-
-def _gravity_printed_t(theta, m1, m2, m3, Lo, g):
+@kernel
+def gravity_printed(theta, m1, m2, m3, Lo, g):
+    """``G1`` as printed (an arm moving in a vertical plane), N m."""
     t1 = theta[0]
     t12 = t1 + theta[1]
     t123 = t12 + theta[2]
@@ -208,60 +192,39 @@ def _gravity_printed_t(theta, m1, m2, m3, Lo, g):
             m3 / 2 * g * Lo * math.cos(t123))
 
 
-def gravity_printed(theta, m1, m2, m3, Lo, g) -> np.ndarray:
-    """``G1`` as printed (an arm moving in a vertical plane), N m."""
-    return array3(_gravity_printed_t(theta, m1, m2, m3, Lo, g))
-
-
-def mass_matrix_t(trig, m1, m2, m3, L1, L2, L3, printed: bool):
-    """:func:`mass_matrix` as a row-major 9-tuple, from :func:`joint_trig`."""
+@kernel
+def mass_matrix(trig, m1, m2, m3, L1, L2, L3, printed: bool):
+    """``M1(theta)`` of Eq. 18 (kg m^2, 9-tuple) of the selected variant, from :func:`joint_trig`."""
     if printed:
-        return _mass_matrix_printed_t(trig, m1, m2, m3, L1)
-    return _mass_matrix_derived_t(trig, m1, m2, m3, L1, L2, L3)
+        return mass_matrix_printed(trig, m1, m2, m3, L1)
+    return mass_matrix_derived(trig, m1, m2, m3, L1, L2, L3)
 
 
-def coriolis_t(trig, dtheta, m1, m2, m3, L1, L2, L3, printed: bool):
-    """:func:`coriolis` in tuple form (N m), from :func:`joint_trig`."""
+@kernel
+def coriolis(trig, dtheta, m1, m2, m3, L1, L2, L3, printed: bool):
+    """``V1(theta, dtheta)`` of Eq. 18 (N m) of the selected variant, from :func:`joint_trig`."""
     if printed:
-        return _coriolis_printed_t(trig, dtheta, m1, m2, m3, L1)
-    return _coriolis_derived_t(trig, dtheta, m1, m2, m3, L1, L2, L3)
+        return coriolis_printed(trig, dtheta, m1, m2, m3, L1)
+    return coriolis_derived(trig, dtheta, m1, m2, m3, L1, L2, L3)
 
 
-def gravity_t(theta, m1, m2, m3, L1, g, printed: bool):
-    """:func:`gravity` in tuple form (N m)."""
+@kernel
+def gravity(theta, m1, m2, m3, L1, g, printed: bool):
+    """``G1(theta)`` of Eq. 18 (N m) of the selected variant (zero for the derived SCARA model)."""
     if printed:
-        return _gravity_printed_t(theta, m1, m2, m3, L1, g)
+        return gravity_printed(theta, m1, m2, m3, L1, g)
     return (0.0, 0.0, 0.0)
 
 
-def mass_matrix(theta, m1, m2, m3, L1, L2, L3, printed: bool) -> np.ndarray:
-    """``M1(theta)`` of the selected variant, kg m^2."""
-    return array33(mass_matrix_t(joint_trig(theta), m1, m2, m3, L1, L2, L3, printed))
-
-
-def coriolis(theta, dtheta, m1, m2, m3, L1, L2, L3, printed: bool) -> np.ndarray:
-    """``V1(theta, dtheta)`` of the selected variant, N m."""
-    return array3(coriolis_t(joint_trig(theta), dtheta, m1, m2, m3, L1, L2, L3, printed))
-
-
-def gravity(theta, m1, m2, m3, L1, g, printed: bool) -> np.ndarray:
-    """``G1(theta)`` of the selected variant, N m (zero for the derived SCARA model)."""
-    return array3(gravity_t(theta, m1, m2, m3, L1, g, printed))
-
-
-def joint_accelerations_t(theta, dtheta, tau, m1, m2, m3, L1, L2, L3, g, printed: bool):
-    """:func:`joint_accelerations` in tuple form (rad/s^2); any indexable inputs."""
+@kernel(inline=True)
+def joint_accelerations(theta, dtheta, tau, m1, m2, m3, L1, L2, L3, g, printed: bool):
+    """``ddtheta`` (rad/s^2) solving Eq. 18, ``M1 ddtheta = tau - V1 - G1`` (tau includes -tau_1d)."""
     trig = joint_trig(theta)
-    M = mass_matrix_t(trig, m1, m2, m3, L1, L2, L3, printed)
-    V = coriolis_t(trig, dtheta, m1, m2, m3, L1, L2, L3, printed)
+    M = mass_matrix(trig, m1, m2, m3, L1, L2, L3, printed)
+    V = coriolis(trig, dtheta, m1, m2, m3, L1, L2, L3, printed)
     if printed:
-        G = _gravity_printed_t(theta, m1, m2, m3, L1, g)
+        G = gravity_printed(theta, m1, m2, m3, L1, g)
         rhs = (tau[0] - V[0] - G[0], tau[1] - V[1] - G[1], tau[2] - V[2] - G[2])
     else:
         rhs = (tau[0] - V[0], tau[1] - V[1], tau[2] - V[2])
-    return solve3_t(M, rhs)
-
-
-def joint_accelerations(theta, dtheta, tau, m1, m2, m3, L1, L2, L3, g, printed: bool) -> np.ndarray:
-    """``ddtheta`` (rad/s^2) solving Eq. 18, ``M1 ddtheta = tau - V1 - G1`` (tau includes -tau_1d)."""
-    return array3(joint_accelerations_t(theta, dtheta, tau, m1, m2, m3, L1, L2, L3, g, printed))
+    return solve3(M, rhs)

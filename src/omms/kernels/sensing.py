@@ -1,0 +1,132 @@
+"""The sensor layer: what the controller is allowed to see of the plant.
+
+``Sensing.hardware = False`` (the paper's simulation) gives exact values. With
+hardware sensors the measurement is built as the robot of Section 4 could:
+
+* joint angles: the joint encoders (omms.kernels.adc; 500 lines x4 x 144:1),
+  counted from power-up, plus an absolute offset from the potentiometers,
+  averaged at power-up (omms.setup);
+* joint rates: the rate estimator (omms.kernels.estimation) on those angles;
+* platform velocity: the wheel encoders through the rate estimator and Eq. 7,
+  rotated into W with the estimated heading;
+* platform posture: odometry (dead reckoning from the wheel encoders) from the
+  start pose.
+
+With ``Sensing.touch`` the touch sensor of Fig. 6 (omms.kernels.touch), read
+from the true robot against the rail, corrects the odometric pose: Eq. 47
+(compensated for the rail's curvature) gives the errors relative to the rail
+point under the sensor's pivot, whose arc length is estimated from the odometric
+pose; the pose of E they imply, with the measured joint angles, replaces the
+odometric platform pose in the measurement and in the odometry (its cross-track
+and heading drift; the along-track position stays odometric, as the rail cannot
+show it; docs/sensors.md).
+"""
+from __future__ import annotations
+
+import math
+
+from . import kernel
+from .adc import encoder_count
+from .arm import fk_local, link_vectors
+from .endeffector import q_WE, wrap_angle
+from .estimation import odometry_step, rate_estimator_step
+from .plant import dq_WC, dtheta, q_WC, theta
+from .platform import platform_velocity, wheel_directions
+from .records import SensorState
+from .touch import contact, eq47_compensated, guide_nearest, guide_point, readings
+
+__all__ = ["encoder_angles", "measure", "touch_correction"]
+
+
+@kernel
+def encoder_angles(x, sn):
+    """Joint angles (the pots' offset plus the joint encoders) and wheel encoder angles, rad.
+
+    ``x`` the true State, ``sn`` the run's Sensing.
+    """
+    kj, kw = sn.k_joint, sn.k_wheel
+    th, thr, phj = theta(x), sn.theta_ref, sn.phase_joint
+    w, wr, phw = (x.wheel1, x.wheel2, x.wheel3), sn.wheel_ref, sn.phase_wheel
+    c0 = encoder_count(th[0], thr[0], kj, phj[0])
+    c1 = encoder_count(th[1], thr[1], kj, phj[1])
+    c2 = encoder_count(th[2], thr[2], kj, phj[2])
+    th0 = sn.theta0
+    joints = (th0[0] + c0 / kj, th0[1] + c1 / kj, th0[2] + c2 / kj)
+    return joints, (encoder_count(w[0], wr[0], kw, phw[0]) / kw,
+                    encoder_count(w[1], wr[1], kw, phw[1]) / kw,
+                    encoder_count(w[2], wr[2], kw, phw[2]) / kw)
+
+
+@kernel
+def measure(k: int, x, ss, sn, model, true):
+    """What the sensors give the controller at tick ``k``.
+
+    Parameters
+    ----------
+    k : int
+        Index of the tick (the row of the touch sensor's noise samples).
+    x : State
+        The true plant state.
+    ss : SensorState
+    sn : Sensing
+    model, true : Robot
+        The controller's model (its wheel geometry and link lengths) and the true
+        robot (the touch sensor's geometry).
+
+    Returns
+    -------
+    (q_WC, dq_WC, theta, dtheta), SensorState
+        The measured posture (m, m, rad, W), its rate (m/s, m/s, rad/s, W), the
+        joint angles (rad) and rates (rad/s); and the sensors' new state.
+    """
+    if not sn.hardware:
+        return (q_WC(x), dq_WC(x), theta(x), dtheta(x)), ss
+    L, r = model.L, model.r
+    th, w = encoder_angles(x, sn)
+    dth, jest = rate_estimator_step(ss.joints, th, sn.estimator)
+    z, west = rate_estimator_step(ss.wheels, w, sn.estimator)
+    wp = ss.wheel_prev
+    q = odometry_step(ss.q_WC, (w[0] - wp[0], w[1] - wp[1], w[2] - wp[2]), L, r)
+    S, C = wheel_directions(q[2])
+    dq = platform_velocity(S, C, z, L, r)
+    if sn.touch:
+        q = touch_correction(q, th, x, sn, k, model, true)
+    return (q, dq, th, dth), SensorState(q, w, jest, west)
+
+
+@kernel
+def touch_correction(q_hat, theta_hat, x, sn, k: int, model, true):
+    """The odometric platform pose ``q_hat`` (m, m, rad, W) corrected by the touch sensor.
+
+    The sensor touches the rail with the true robot ``x`` (the true link lengths of
+    ``true``); the controller places it with its own estimate ``q_hat, theta_hat``
+    and link lengths (``model``). Off the rail (the slider beyond its stroke)
+    ``q_hat`` is returned unchanged.
+    """
+    tables = sn.tables
+    tp = sn.touch_params
+    Xt, Yt, tt = link_vectors(theta(x), true.L1, true.L2, true.L3)
+    qE = q_WE(q_WC(x), math.cos(x.Phi_C), math.sin(x.Phi_C), fk_local(Xt, Yt, tt))
+    g = contact(qE, x.Phi_C + tt, tables, tp)
+    if not g.ok:
+        return q_hat
+    rd = readings(g.d_e, g.psi, tp, sn.touch_noise[k, 0], sn.touch_noise[k, 1])
+    # Where the controller believes E and the sensor's pivot are.
+    X, Y, t123 = link_vectors(theta_hat, model.L1, model.L2, model.L3)
+    fk = fk_local(X, Y, t123)
+    qE_hat = q_WE(q_hat, math.cos(q_hat[2]), math.sin(q_hat[2]), fk)
+    phi3 = q_hat[2] + t123
+    s_star = guide_nearest(tables[0], qE_hat[0] + rd[0] * math.cos(phi3),
+                           qE_hat[1] + rd[0] * math.sin(phi3))
+    xg, yg, hg, kg = guide_point(tables[0], s_star)
+    e = eq47_compensated(rd[0], rd[1], tp.roller_radius, tp.roller_offset, kg)
+    # The pose of E with these errors relative to the rail point (Eq. 19 inverted) ...
+    phi_E = hg - e[2]
+    cE, sE = math.cos(phi_E), math.sin(phi_E)
+    xE = xg - (cE * e[0] - sE * e[1])
+    yE = yg - (sE * e[0] + cE * e[1])
+    # ... and the platform pose that puts E there with the measured joint angles
+    # (Phi_E = Phi_C + theta123 - pi/2), the heading kept continuous.
+    phi_C = q_hat[2] + wrap_angle(phi_E - t123 + 0.5 * math.pi - q_hat[2])
+    c, s = math.cos(phi_C), math.sin(phi_C)
+    return (xE - (c * fk[0] - s * fk[1]), yE - (s * fk[0] + c * fk[1]), phi_C)

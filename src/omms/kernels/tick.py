@@ -1,0 +1,156 @@
+"""One control tick of the sampled-data loop, whatever the plant and whatever the law.
+
+At tick ``k`` (time ``t_k = k T``), from the true plant state ``x``:
+
+1. the sensor layer turns ``x`` into the measurement (omms.kernels.sensing), to
+   which the actuator layer adds what acted over the last period and, only in the
+   paper's "disturbance known" mode, the true disturbance;
+2. the law computes the command (and the slaves' set-points) from the
+   measurement and the reference: a built-in (omms.kernels.laws.dispatch.control)
+   or, through the same slot, a user's Python law (omms.engine);
+3. the slaves take the command as feed-forward (Section 4.4), the one-sample
+   delay and the actuator limits apply;
+4. one row of the time series is written (omms.kernels.records.COLUMNS);
+5. the run stops if the arm's Jacobian is singular or the command not finite,
+   and completes at the last sample.
+
+The plant is then advanced over the period by omms.kernels.loop.advance (the
+analytic plant) or by the plant object in the same slot (the MuJoCo twin).
+"""
+from __future__ import annotations
+
+import math
+
+from . import kernel
+from .actuators import saturate
+from .endeffector import kinematics
+from .laws.dispatch import control
+from .laws.kinematic import DET_J_MIN
+from .linalg3 import row3
+from .plant import arm_disturbance, disturbance_vector
+from .platform import wheel_directions, wheel_speeds
+from .records import (ActuationRow, Applied, DisturbanceMode, LoopState, Measurement,
+                      MeasuredRow, Reference, Status, TruthRow)
+from .sensing import measure
+from .slaves import begin
+
+__all__ = ["reference", "observe", "actuate", "write_row", "status", "tick"]
+
+
+@kernel
+def reference(ref, k: int):
+    """The Reference at sample ``k`` of the run's reference table ``ref`` ((n + 1, 9), W)."""
+    return Reference(row3(ref, k, 0), row3(ref, k, 3), row3(ref, k, 6))
+
+
+@kernel
+def observe(k: int, x, st, run):
+    """What the controller is given at tick ``k``, and the true disturbance.
+
+    Returns ``(Measurement, SensorState, f_d, tau_1d)``: the last two are the true
+    friction disturbance of Eq. 14 (N, N, N m) and arm disturbance (N m) at the tick,
+    for the log (and for the measurement in "known" mode).
+    """
+    ctl = run.controller
+    sensed, ss = measure(k, x, st.sensors, run.sensing, ctl.model, run.plant.robot)
+    fd = disturbance_vector(x, row3(run.samples, k, 0), row3(run.samples, k, 3), run.plant)
+    taud = arm_disturbance(run.tk[k], run.plant.disturbance)
+    nan3 = (math.nan, math.nan, math.nan)
+    known = ctl.options.disturbance == DisturbanceMode.KNOWN
+    a = st.applied
+    y = Measurement(sensed[0], sensed[1], sensed[2], sensed[3], a.u, a.tau, a.clipped,
+                    taud if known else nan3, fd if known else nan3)
+    return y, ss, fd, taud
+
+
+@kernel
+def actuate(x, y, cmd, setpoints, st, run):
+    """From the law's command to what reaches the motors at the tick.
+
+    The slaves take ``cmd`` as their feed-forward and run their first sample (when
+    the hierarchy is on), the one-sample delay swaps in the held command (when on),
+    and the limits clip. Returns ``(command, ServoState, held, Applied, nsat)``.
+    """
+    sv = run.servo
+    servo = st.servo
+    if sv.slaves.on:
+        cmd, servo = begin(x, cmd, setpoints, y.q_WC[2], servo, sv)
+    held = st.held
+    if sv.limits.delay:
+        cmd, held = held, cmd
+    cmd, flags, nsat = saturate(cmd, sv.limits)
+    return cmd, servo, held, Applied(cmd.u, cmd.tau, flags), nsat
+
+
+@kernel
+def _put(row, i: int, rec) -> int:
+    """Write the float fields of ``rec`` into ``row`` from index ``i``; the next index."""
+    for v in rec:
+        row[i] = v
+        i += 1
+    return i
+
+
+@kernel
+def write_row(row, t: float, x, ref, kin, cmd, nsat: int, fd, taud, log, run) -> None:
+    """One row of the time series (omms.kernels.records.COLUMNS) for the tick at ``t`` (s).
+
+    ``kin`` are the measured kinematics; the true ones are computed from ``x`` with the
+    true link lengths, unless the measurement is exact (``run.exact``: then they are
+    the same numbers).
+    """
+    rb = run.plant.robot
+    true = kin
+    if not run.exact:
+        true = kinematics((x.X_C, x.Y_C, x.Phi_C), (x.dX_C, x.dY_C, x.dPhi_C),
+                          (x.theta1, x.theta2, x.theta3), (x.dtheta1, x.dtheta2, x.dtheta3),
+                          ref.q_R, rb.L1, rb.L2, rb.L3, run.p_P)
+    S, C = wheel_directions(x.Phi_C)
+    w = wheel_speeds(S, C, (x.dX_C, x.dY_C, x.dPhi_C), rb.L, rb.r)
+    qE, eo, e, VE = true.q_WE, true.e_o, true.e, true.V_WE
+    i = _put(row, 0, TruthRow(t, ref.q_R[0], ref.q_R[1], ref.q_R[2], qE[0], qE[1], qE[2],
+                              x.X_C, x.Y_C, x.Phi_C, x.theta1, x.theta2, x.theta3, x.dX_C,
+                              x.dY_C, x.dPhi_C, x.dtheta1, x.dtheta2, x.dtheta3, eo[0], eo[1],
+                              eo[2], e[0], e[1], e[2], math.hypot(VE[0], VE[1]), w[0], w[1],
+                              w[2], fd[0], fd[1], fd[2], taud[0], taud[1], taud[2]))
+    i = _put(row, i, ActuationRow(cmd.u[0], cmd.u[1], cmd.u[2], cmd.tau[0], cmd.tau[1],
+                                  cmd.tau[2], float(nsat)))
+    i = _put(row, i, log)
+    _put(row, i, MeasuredRow(kin.e_o[0], kin.e_o[1], kin.e_o[2], kin.e[0], kin.e[1], kin.e[2],
+                             kin.detJ))
+
+
+@kernel
+def status(k: int, n: int, detJ: float, cmd) -> int:
+    """The Status after tick ``k`` of ``0..n``: singular Jacobian, bad command, done, running."""
+    if abs(detJ) <= DET_J_MIN:
+        return Status.SINGULAR
+    for v in cmd.u:
+        if not math.isfinite(v):
+            return Status.BAD_COMMAND
+    for v in cmd.tau:
+        if not math.isfinite(v):
+            return Status.BAD_COMMAND
+    if k == n:
+        return Status.COMPLETED
+    return Status.RUNNING
+
+
+@kernel
+def tick(k: int, x, st, run, out, law):
+    """Control tick ``k``: the row ``out[k]`` written; ``(LoopState, command, Status)``.
+
+    ``x`` is the true State, ``st`` the LoopState, ``run`` the Run, ``law`` the slot
+    of a user's law (ignored by the built-ins).
+    """
+    ctl = run.controller
+    t = run.tk[k]
+    ref = reference(run.ref, k)
+    y, ss, fd, taud = observe(k, x, st, run)
+    m = ctl.model
+    kin = kinematics(y.q_WC, y.dq_WC, y.theta, y.dtheta, ref.q_R, m.L1, m.L2, m.L3, ctl.p_P)
+    cmd, sp, law_state, log = control(law, t, y, ref, kin, st.law, ctl)
+    cmd, servo, held, applied, nsat = actuate(x, y, cmd, sp, st, run)
+    write_row(out[k], t, x, ref, kin, cmd, nsat, fd, taud, log, run)
+    return (LoopState(law_state, ss, servo, held, applied), cmd,
+            status(k, run.n, kin.detJ, cmd))

@@ -1,0 +1,290 @@
+"""The touch sensor of Fig. 6 (Eq. 47): its spec, the rail's tables, and study helpers.
+
+The sensor's geometry and Eq. 47 are kernels (omms.kernels.touch, where the
+geometry is described); the controller's use of it is omms.kernels.sensing.
+This module builds the rail's tables from the path and holds the functions the
+studies and tests use to look at the sensor alone: :func:`touch_errors`,
+:func:`touch_reconstruction_error`, :func:`shift_reference`,
+:func:`pose_with_error` and :func:`eq47_error_along_path`.
+
+What the sensor cannot see: R* is a point of the rail, not the reference point
+R(t) that moves along it in time. Eq. 47's e1 is only the geometric offset of R*
+from E (``-r_r sin e3``); the along-track error relative to R(t) is not observable
+from the rail. :func:`shift_reference` moves the touch errors from R* to another
+rail point (e.g. R(t)) given an along-track estimate of R* from elsewhere
+(odometry); docs/sensors.md discusses the choice.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import ConfigError, finite, nonnegative, param, positive
+from ..kernels.endeffector import wrap_angle
+from ..kernels.records import TouchParams
+from ..kernels.touch import (GUIDE_EXTENSION, contact, eq47, eq47_compensated, guide_point,
+                             readings)
+from .joints import adc_channel
+
+__all__ = ["TouchSensorSpec", "GUIDE_EXTENSION", "guide_table", "offset_table", "touch_tables",
+           "touch_errors", "touch_reconstruction_error", "shift_reference", "pose_with_error",
+           "eq47_error_along_path", "draw_touch_noise"]
+
+_G_S, _G_X, _G_Y, _G_H, _G_K = range(5)
+
+
+@dataclass(frozen=True)
+class TouchSensorSpec:
+    """Touch sensor of Fig. 6: rollers, slider and the two potentiometers (docs/sensors.md).
+
+    ====================  =====  ===========================================================
+    field                 unit   source
+    ====================  =====  ===========================================================
+    roller_radius         m      assumption: 608 ball bearing as roller (22 mm OD); Eq. 47 r
+    roller_offset         m      assumption: pivot to each roller centre, b = |O O3|
+    slider_stroke         m      assumption: 50 mm linear potentiometer
+    slider_center         m      assumption: d_e at mid-stroke minus the nominal -r_r
+    bar_range_deg         deg    assumption: 340 deg electrical travel, rotary pot
+    bar_center_deg        deg    assumption: psi at mid-travel (bar perpendicular to link 3)
+    vref                  V      Section 4.4: PIC18F452 on 5 V
+    adc_bits              bit    Section 4.4: PIC18F452 10-bit ADC
+    noise_lsb             LSB    assumption: 0.5 LSB rms before quantisation
+    linearity             1      assumption: 0 (calibrated); datasheets 0.1-1 %
+    ====================  =====  ===========================================================
+    """
+
+    roller_radius: float = param(0.011, "m", "assumption (608 bearing); Eq. 47 r_r", positive)
+    roller_offset: float = param(0.02, "m", "assumption; Fig. 6 |O2 O3|", positive)
+    slider_stroke: float = param(0.05, "m", "assumption (50 mm linear pot)", positive)
+    slider_center: float = param(0.0, "m", "assumption", finite)
+    bar_range_deg: float = param(340.0, "deg", "assumption (datasheet-typical)", positive)
+    bar_center_deg: float = param(90.0, "deg", "assumption", finite)
+    vref: float = param(5.0, "V", "Section 4.4 (PIC18F452)", positive)
+    adc_bits: int = param(10, "bit", "Section 4.4 (PIC18F452)", positive)
+    noise_lsb: float = param(0.5, "LSB", "assumption", nonnegative)
+    linearity: float = param(0.0, "1", "assumption (calibrated)", nonnegative)
+
+    def __post_init__(self):
+        if self.bar_range_deg > 360.0:
+            raise ConfigError("bar_range_deg", "a single-turn potentiometer covers <= 360 deg")
+        if not 1 <= self.adc_bits <= 24:
+            raise ConfigError("adc_bits", "must be between 1 and 24")
+        if self.linearity >= 0.1:
+            raise ConfigError("linearity", "must be < 0.1 (10 % of full scale)")
+
+    @property
+    def slider_lsb(self) -> float:
+        """Resolution of d_e, m per ADC code (48.8 um by default)."""
+        return self.slider_stroke / 2 ** self.adc_bits
+
+    @property
+    def bar_lsb(self) -> float:
+        """Resolution of psi (and e3), rad per ADC code (5.80 mrad = 0.332 deg by default)."""
+        return math.radians(self.bar_range_deg) / 2 ** self.adc_bits
+
+    def check_path(self, min_radius: float) -> None:
+        """Raise ConfigError if the rollers cannot follow arcs of radius ``min_radius`` (m)."""
+        r, b = self.roller_radius, self.roller_offset
+        if not min_radius - r > b:
+            raise ConfigError("roller_radius", f"rollers (r_r + b = {r + b:.3g} m) do not fit "
+                                               f"an arc of radius {min_radius:.3g} m")
+
+    def params(self) -> TouchParams:
+        """The kernels' :class:`~omms.kernels.records.TouchParams` (omms.kernels.touch)."""
+        d_mid = -self.roller_radius + self.slider_center
+        span = math.radians(self.bar_range_deg)
+        return TouchParams(
+            float(self.roller_radius), float(self.roller_offset),
+            adc_channel(d_mid - 0.5 * self.slider_stroke, self.slider_stroke, self.vref,
+                        self.adc_bits, self.noise_lsb, self.linearity),
+            adc_channel(math.radians(self.bar_center_deg) - 0.5 * span, span, self.vref,
+                        self.adc_bits, self.noise_lsb, self.linearity))
+
+
+# --------------------------------------------------------------------------- rail tables
+
+
+def guide_table(path) -> np.ndarray:
+    """Plain-array table ``(n + 1, 5)`` of an :class:`omms.path.Path` (see module doc).
+
+    Row ``i < n`` is segment i's start ``[s0, X0, Y0, heading0, kappa]`` (m, m, m,
+    rad, 1/m, in W); row ``n`` is the end pose with ``kappa = 0`` (the straight
+    continuation past the end).
+    """
+    s0 = path.junctions
+    n = s0.size - 1
+    table = np.zeros((n + 1, 5))
+    for i in range(n):
+        x, y, h, k = path.at_arclength(s0[i])
+        table[i] = (s0[i], float(x), float(y), float(h), float(k))
+    xe, ye, he = path.end
+    table[n] = (s0[n], xe, ye, he, 0.0)
+    return table
+
+
+def offset_table(table: np.ndarray, offset: float) -> np.ndarray:
+    """Table of the curve at signed lateral ``offset`` (m, + = left) from the curve ``table``.
+
+    Segment i keeps its heading; its curvature becomes ``kappa / (1 - offset kappa)``
+    and its length ``l (1 - offset kappa)``; the new ``s0`` is the arc length of the
+    offset curve.  Needs ``1 - offset kappa > 0`` on every arc.
+    """
+    m = table.shape[0]
+    out = np.empty((m, 5))
+    s = table[0, _G_S]
+    for i in range(m):
+        h = table[i, _G_H]
+        k = table[i, _G_K]
+        g = 1.0 - offset * k
+        out[i, _G_S] = s
+        out[i, _G_X] = table[i, _G_X] - offset * math.sin(h)
+        out[i, _G_Y] = table[i, _G_Y] + offset * math.cos(h)
+        out[i, _G_H] = h
+        out[i, _G_K] = k / g
+        if i + 1 < m:
+            s += (table[i + 1, _G_S] - table[i, _G_S]) * g
+    return out
+
+
+def touch_tables(path, spec: TouchSensorSpec) -> np.ndarray:
+    """``(2, n + 1, 5)``: tables of the guide and of the roller-centre curve (offset ``-r_r``)."""
+    g = guide_table(path)
+    arcs = g[:-1, _G_K] != 0.0
+    if np.any(arcs):
+        spec.check_path(float(np.min(1.0 / np.abs(g[:-1, _G_K][arcs]))))
+    return np.stack((g, offset_table(g, -spec.roller_radius)))
+
+
+# --------------------------------------------------------------------------- studies
+
+
+def touch_errors(p_WE, phi3_W: float, tables: np.ndarray, tp: TouchParams, noise,
+                 kappa: float, compensate: bool) -> np.ndarray:
+    """The measured tracking errors: geometry, ADC, then Eq. 47.
+
+    Parameters
+    ----------
+    p_WE : (2,) or (3,) array
+        End-effector point in W, m.
+    phi3_W : float
+        Direction of link 3 in W, rad.
+    tables : (2, n + 1, 5) array
+        :func:`touch_tables`.
+    tp : TouchParams
+        :meth:`TouchSensorSpec.params`.
+    noise : (2,) array
+        Standard normal samples for the two ADC channels.
+    kappa : float
+        Curvature used by the compensated reconstruction, 1/m.
+    compensate : bool
+        Use Eq. 47 compensated for the curvature instead of the printed Eq. 47.
+
+    Returns
+    -------
+    (3,) array
+        ``[e1, e2, e3]`` (m, m, rad) in the end-effector frame, relative to R*,
+        the rail point under the pivot (not to R(t)).
+    """
+    g = contact(p_WE, phi3_W, tables, tp)
+    rd = readings(g.d_e, g.psi, tp, noise[0], noise[1])
+    if compensate:
+        return np.array(eq47_compensated(rd[0], rd[1], tp.roller_radius, tp.roller_offset,
+                                         kappa))
+    return np.array(eq47(rd[0], rd[1], tp.roller_radius))
+
+
+def touch_reconstruction_error(q_WE, phi3_W: float, tables: np.ndarray, tp: TouchParams,
+                               compensate: bool) -> np.ndarray:
+    """Error of Eq. 47's reconstruction for one pose, without quantisation.
+
+    Parameters
+    ----------
+    q_WE : (3,) array
+        End-effector posture ``[X_E, Y_E, Phi_E]`` in W, m, m, rad.
+    phi3_W : float
+        Direction of link 3 in W, rad (``Phi_E + pi/2`` in omms).
+    tables, tp
+        :func:`touch_tables` and :meth:`TouchSensorSpec.params`.
+    compensate : bool
+        Reconstruct with Eq. 47 compensated for the curvature at R*.
+
+    Returns
+    -------
+    (3,) array
+        ``e_rec - e_true`` (m, m, rad; angle wrapped to [-pi, pi)), where
+        ``e_true = A(Phi_E) (q_R* - q_E)`` (Eq. 19) with R* the rail point under
+        the pivot.
+    """
+    g = contact(q_WE, phi3_W, tables, tp)
+    if compensate:
+        rec = eq47_compensated(g.d_e, g.psi, tp.roller_radius, tp.roller_offset, g.kappa_Rs)
+    else:
+        rec = eq47(g.d_e, g.psi, tp.roller_radius)
+    c, s = math.cos(q_WE[2]), math.sin(q_WE[2])
+    dx, dy = g.X_Rs - q_WE[0], g.Y_Rs - q_WE[1]
+    return np.array([rec[0] - (c * dx + s * dy), rec[1] - (-s * dx + c * dy),
+                     wrap_angle(rec[2] - wrap_angle(g.Phi_Rs - q_WE[2]))])
+
+
+def shift_reference(e_o, guide: np.ndarray, s_from: float, s_to: float) -> np.ndarray:
+    """Move tracking errors from one rail point to another.
+
+    Parameters
+    ----------
+    e_o : (3,) array
+        Errors relative to ``R_a = p(s_from)``, end-effector frame, m, m, rad.
+    guide : (n + 1, 5) array
+        The rail's table (``tables[0]``).
+    s_from, s_to : float
+        Arc lengths of R_a and R_b, m.
+
+    Returns
+    -------
+    (3,) array
+        ``A(Phi_E) (q_Rb - q_E)`` (m, m, rad) with ``R_b = p(s_to)`` and
+        ``Phi_E = Phi_Ra - e3``: exact for any two rail points. With ``s_from`` an
+        estimate of R*'s arc length (odometry) and ``s_to = v_R t`` it turns the
+        touch sensor's errors into errors relative to R(t).
+    """
+    xa, ya, ha, _ka = guide_point(guide, s_from)
+    xb, yb, hb, _kb = guide_point(guide, s_to)
+    phi_e = ha - e_o[2]
+    c, s = math.cos(phi_e), math.sin(phi_e)
+    dx, dy = xb - xa, yb - ya
+    return np.array([e_o[0] + c * dx + s * dy, e_o[1] - s * dx + c * dy,
+                     wrap_angle(e_o[2] + hb - ha)])
+
+
+def pose_with_error(path, s: float, e1: float, e2: float, e3: float) -> np.ndarray:
+    """``q_WE`` (m, m, rad, W) whose error relative to the path point at ``s`` (m) is ``e1..e3``.
+
+    Inverse of Eq. 19: ``Phi_E = Phi_R - e3``, ``p_E = p_R - R(Phi_E) [e1, e2]``.
+    """
+    x, y, h, _k = (float(v) for v in path.at_arclength(s))
+    phi = h - e3
+    c, sn = math.cos(phi), math.sin(phi)
+    return np.array([x - (c * e1 - sn * e2), y - (sn * e1 + c * e2), phi])
+
+
+def eq47_error_along_path(path, spec: TouchSensorSpec, s: np.ndarray, e2: float = 0.0,
+                          e3: float = 0.0, compensate: bool = False) -> np.ndarray:
+    """Eq. 47's reconstruction error ``(len(s), 3)`` (m, m, rad) along ``path``.
+
+    At each arc length ``s`` (m) E is placed with error ``(0, e2, e3)`` relative to
+    the path point (m, rad) and link 3 perpendicular to Phi_E (omms convention);
+    the rows are :func:`touch_reconstruction_error`.
+    """
+    tables = touch_tables(path, spec)
+    tp = spec.params()
+    out = np.empty((len(s), 3))
+    for i, si in enumerate(s):
+        q = pose_with_error(path, float(si), 0.0, e2, e3)
+        out[i] = touch_reconstruction_error(q, q[2] + 0.5 * math.pi, tables, tp, compensate)
+    return out
+
+
+def draw_touch_noise(n_steps: int, rng: np.random.Generator) -> np.ndarray:
+    """Standard normal samples ``(n_steps, 2)`` for the touch sensor's two ADC channels."""
+    return rng.standard_normal((n_steps, 2))

@@ -1,0 +1,128 @@
+"""The MuJoCo twin as the plant of the one sampled-data loop (``plant = "mujoco"``).
+
+:class:`TwinPlant` stands in the loop's ``plant`` slot (omms.engine): the same
+control tick as on the analytic plant (compiled, with the compiled engine) runs
+at every sample, and :meth:`TwinPlant.advance` steps MuJoCo over the period in
+its place. With the slaves on (``hierarchy.enabled``) they run between the
+master's ticks, every ``dt_control / slave_steps`` s, reading the twin's state,
+through the same kernel as on the analytic plant (omms.kernels.slaves.substep).
+
+The arm disturbance ``tau_1d(t)`` of the scenario acts on the arm joints. The
+wheel friction is not a formula here: it comes from the contacts, so the time
+series' ``fd`` columns are zero, and "disturbance known" mode can pass on only
+``tau_1d`` (omms.pack.run_records with ``friction=False``).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import engine
+from ..config import ConfigError
+from ..kernels.records import LoopState, State, Status
+from .model import ARM_JOINTS, WHEEL_JOINTS, build_mjcf
+
+__all__ = ["TwinPlant"]
+
+
+class TwinPlant:
+    """The MuJoCo model and data of a scenario's robot, read as a State.
+
+    Parameters
+    ----------
+    scenario : omms.scenario.Scenario
+    x0 : State
+        The initial state (the model's keyframe is built from it).
+    """
+
+    def __init__(self, scenario, x0: State):
+        try:
+            import mujoco
+        except ImportError:
+            raise ConfigError("plant", "'mujoco' needs the MuJoCo package "
+                              "(pip install -e '.[twin]')") from None
+        self._mj = mujoco
+        self._K = engine.get(scenario.engine)
+        act = scenario.actuators
+        lim_u = act.wheel_voltage_limit or 1e6
+        lim_t = max(act.joint_torque_limit) or 1e6
+        xml = build_mjcf(scenario.robot, scenario.twin, start=(x0.X_C, x0.Y_C, x0.Phi_C),
+                         theta0=(x0.theta1, x0.theta2, x0.theta3),
+                         theta_d=tuple(np.radians(scenario.controller.gains.theta_d_deg)),
+                         voltage_limit=lim_u, joint_torque_limit=lim_t)
+        self.model = mujoco.MjModel.from_xml_string(xml)
+        self.data = mujoco.MjData(self.model)
+        mujoco.mj_resetDataKeyframe(self.model, self.data, 0)
+        m = self.model
+        self._arm_q = [m.jnt_qposadr[m.joint(j).id] for j in ARM_JOINTS]
+        self._arm_v = [m.jnt_dofadr[m.joint(j).id] for j in ARM_JOINTS]
+        self._wheel_q = [m.jnt_qposadr[m.joint(j).id] for j in WHEEL_JOINTS]
+        self._yaw = float(x0.Phi_C)
+        self._reaction = scenario.twin.motor_reaction
+        self._platform = m.body("platform").id
+        T = scenario.sim.dt_control
+        self._steps = int(round(T / m.opt.timestep))
+        ns = scenario.hierarchy.slave_steps if scenario.hierarchy.enabled else 1
+        if self._steps % ns:
+            raise ConfigError("hierarchy.slave_steps", f"must divide the {self._steps} MuJoCo "
+                              "steps of a control period")
+        self._stride = self._steps // ns
+        mujoco.mj_forward(self.model, self.data)
+
+    def state(self) -> State:
+        """The twin's state now, laid out as the analytic plant's (omms.kernels.records.State)."""
+        q, v = self.data.qpos, self.data.qvel
+        w, qx, qy, qz = q[3], q[4], q[5], q[6]
+        yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        # Keep the heading continuous across +-pi, as the analytic plant's is.
+        self._yaw += (yaw - self._yaw + math.pi) % (2.0 * math.pi) - math.pi
+        R = self.data.body("platform").xmat.reshape(3, 3)
+        wz = float(R[2] @ v[3:6])          # body angular velocity -> world z
+        a, av, wq = self._arm_q, self._arm_v, self._wheel_q
+        return State(float(q[0]), float(q[1]), self._yaw, float(q[a[0]]), float(q[a[1]]),
+                     float(q[a[2]]), float(v[0]), float(v[1]), wz, float(v[av[0]]),
+                     float(v[av[1]]), float(v[av[2]]), float(q[wq[0]]), float(q[wq[1]]),
+                     float(q[wq[2]]))
+
+    def _command(self, cmd) -> None:
+        d = self.data
+        d.ctrl[0:3] = cmd.u
+        d.ctrl[3:6] = cmd.tau
+        if not self._reaction:
+            # Joint 1's motor torque acts on link 1 and, by reaction, -tau1 on the platform
+            # about the vertical; this cancels the platform's share.
+            d.xfrc_applied[self._platform, 5] = d.ctrl[3]
+
+    def advance(self, k: int, x: State, cmd, st: LoopState, run):
+        """The twin over period ``k`` with ``cmd`` held (and the slaves between): the loop's
+        ``plant`` slot, as omms.kernels.loop.advance. Returns ``(State, LoopState, Status)``.
+
+        DIVERGED if MuJoCo found the accelerations non-finite (it then resets its state
+        by itself) or the positions turned non-finite.
+        """
+        m, d, mj = self.model, self.data, self._mj
+        substep, arm_disturbance = self._K.slaves.substep, self._K.plant.arm_disturbance
+        t, h = run.tk[k], m.opt.timestep
+        sv, dist = run.servo, run.plant.disturbance
+        ns = sv.slaves.steps if sv.slaves.on else 1
+        servo, applied = st.servo, st.applied
+        bad = mj.mjtWarning.mjWARN_BADQACC
+        before = d.warning[bad].number
+        for j in range(ns):
+            if j > 0:
+                x = self.state()
+            cj, servo, applied = substep(j, x, cmd, servo, applied, sv)
+            self._command(cj)
+            for i in range(self._stride):
+                taud = arm_disturbance(t + (j * self._stride + i) * h, dist)
+                for a in range(3):
+                    d.qfrc_applied[self._arm_v[a]] = -taud[a]
+                mj.mj_step(m, d)
+                if d.warning[bad].number > before:
+                    return x, LoopState(st.law, st.sensors, servo, st.held, applied), \
+                        Status.DIVERGED
+        st = LoopState(st.law, st.sensors, servo, st.held, applied)
+        if not np.all(np.isfinite(d.qpos)):
+            return x, st, Status.DIVERGED
+        return self.state(), st, Status.RUNNING
