@@ -17,7 +17,6 @@ import math
 
 import numpy as np
 
-from .path import Path
 
 __all__ = ["TRANSIENT", "settling_time", "moving_average", "columns", "metrics", "claims",
            "phase_masks"]
@@ -55,7 +54,7 @@ def phase_masks(result) -> dict[str, np.ndarray]:
 
     Samples within PHASE_MARGIN of a junction, or before TRANSIENT, are left out.
     """
-    path = Path(result.scenario.path)
+    path = result.scenario.path_model
     t = result.t
     s = path.spec.speed * t
     j = path.junctions
@@ -158,7 +157,7 @@ def claims(result) -> list[dict]:
     nav = int(round(AVERAGE_WINDOW / T))
     late = t >= TRANSIENT
     cl = []
-    full = result.completed and t[-1] >= Path(result.scenario.path).duration - T
+    full = result.completed and t[-1] >= result.scenario.path_model.duration - T
 
     def rng(name):
         return _maxabs(result[name])
@@ -239,7 +238,7 @@ def claims(result) -> list[dict]:
                      _round(_mean(result["vE"][after5])), "m/s",
                      dev <= 0.1 * vR and full,
                      f"1 s average within +-10 % of v_R after 5 s; max deviation {dev:.2e} m/s"))
-    dur = Path(result.scenario.path).duration
+    dur = result.scenario.path_model.duration
     cl.append(_claim("total_time", "Fig. 29: the full time is 260.4 s", 260.4, _round(dur),
                      "s", abs(dur - 260.4) <= 0.01 * 260.4,
                      "path length / v_R; within 1 %"))

@@ -22,8 +22,7 @@ import os
 import numpy as np
 
 from .config import ConfigError
-from .loop import COLUMNS
-from .path import Path
+from .kernels.records import COLUMNS
 from .scenario import load
 from .simulation import SimulationResult
 
@@ -64,7 +63,7 @@ def _top_frames(result, rows):
     from .plotting import robot_outline
     s = result.scenario
     pl, am = s.robot.platform, s.robot.arm
-    path = Path(s.path)
+    path = s.path_model
     px, py, _, _ = path.at_arclength(np.linspace(0.0, path.length, 800))
     X = np.concatenate([px, result["X_C"]])
     Y = np.concatenate([py, result["Y_C"]])
@@ -106,7 +105,7 @@ def _twin_frames(result, rows, width=480, height=360):
         raise ConfigError("--view", "'twin' needs mujoco (pip install -e '.[twin]')") from None
     from .twin.model import ARM_JOINTS, WHEEL_JOINTS, build_mjcf
     s = result.scenario
-    path = Path(s.path)
+    path = s.path_model
     pts = np.column_stack(path.at_arclength(np.linspace(0.0, path.length, 120))[:2])
     xml = build_mjcf(s.robot, path_points=pts)
     model = mujoco.MjModel.from_xml_string(xml)

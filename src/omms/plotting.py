@@ -27,7 +27,6 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from .path import Path
 
 __all__ = ["make_figures", "envelope", "robot_outline", "TIME_FIGURES", "MAX_POINTS"]
 
@@ -363,7 +362,7 @@ def _motion_figure(result, folder: str, filename: str, title: str,
     """
     rows = _window_rows(result.t, window)
     t = result.t[rows]
-    path = Path(result.scenario.path)
+    path = result.scenario.path_model
     s_end = min(path.length, result.scenario.path.speed * max(float(t[-1]), 0.0))
     px, py, _, _ = path.at_arclength(np.linspace(0.0, s_end, 2000))  # the part R covered
     fig, (ax,) = _new_figure(7.5, 7.5)

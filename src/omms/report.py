@@ -11,7 +11,24 @@ from .analysis import claims, metrics
 from .scenario import Scenario, dumps
 from .simulation import SimulationResult, run_steps, simulate
 
-__all__ = ["summarize", "write_run", "claims_markdown"]
+__all__ = ["summarize", "write_run", "claims_markdown", "EXTRAS"]
+
+
+def _twin_extras(result, out: str, figures: bool, summary: dict) -> None:
+    """Section 5.2 on the twin: ``experiment.md``, Figs. 30-38, ``summary["experiment"]``."""
+    from .experiment import experiment_figures, experiment_markdown, experiment_table
+    rows, sim = experiment_table(result)
+    summary["experiment"] = rows
+    with open(os.path.join(out, "experiment.md"), "w") as fh:
+        fh.write(f"# Section 5.2 on the twin: scenario '{result.scenario.name}'\n\n")
+        fh.write(experiment_markdown(rows, result.status))
+    if figures:
+        summary["figures"] += experiment_figures(result, sim, os.path.join(out, "figures"))
+
+
+#: What a run of each plant writes besides the common outputs: ``f(result, out, figures,
+#: summary)``, which may add entries to the summary.
+EXTRAS = {"mujoco": _twin_extras}
 
 
 def summarize(result: SimulationResult) -> dict:
@@ -53,9 +70,10 @@ def claims_markdown(summary: dict) -> str:
 
 def write_run(scenario: Scenario, out: str, figures: bool = True, progress=None) -> dict:
     """Simulate ``scenario`` and write ``scenario.toml``, ``timeseries.csv``,
-    ``summary.json``, ``claims.md`` and (optionally) ``figures/*.png`` into folder ``out``.
-    On the twin (``plant = "mujoco"``) also ``experiment.md`` and Figs. 30-38: the twin
-    against the analytic model (omms.experiment).
+    ``summary.json``, ``claims.md`` and (optionally) ``figures/*.png`` into folder ``out``,
+    and what :data:`EXTRAS` adds for the scenario's plant: on the twin
+    (``plant = "mujoco"``) ``experiment.md`` and Figs. 30-38, the twin against the
+    analytic model (omms.experiment).
 
     Returns the summary dict.
     """
@@ -77,15 +95,9 @@ def write_run(scenario: Scenario, out: str, figures: bool = True, progress=None)
     with open(os.path.join(out, "claims.md"), "w") as fh:
         fh.write(f"# Claims of Section 5.1: scenario '{scenario.name}', seed {scenario.seed}\n\n")
         fh.write(claims_markdown(summary))
-    if scenario.plant == "mujoco":
-        from .experiment import experiment_figures, experiment_markdown, experiment_table
-        rows, sim = experiment_table(result)
-        summary["experiment"] = rows
-        with open(os.path.join(out, "experiment.md"), "w") as fh:
-            fh.write(f"# Section 5.2 on the twin: scenario '{scenario.name}'\n\n")
-            fh.write(experiment_markdown(rows, result.status))
-        if figures:
-            summary["figures"] += experiment_figures(result, sim, os.path.join(out, "figures"))
+    extras = EXTRAS.get(scenario.plant)
+    if extras is not None:
+        extras(result, out, figures, summary)
         with open(os.path.join(out, "summary.json"), "w") as fh:
             json.dump(summary, fh, indent=2, allow_nan=True)
             fh.write("\n")

@@ -32,7 +32,7 @@ def finite(x) -> bool:
     return True
 
 
-@kernel
+@kernel(inline=True)
 def advance(plant, k: int, x, cmd, st, run):
     """The analytic plant (omms.kernels.plant) over period ``k`` with ``cmd`` held.
 
@@ -62,7 +62,7 @@ def advance(plant, k: int, x, cmd, st, run):
     return x, LoopState(st.law, st.sensors, servo, st.held, applied), Status.RUNNING
 
 
-@kernel
+@kernel(inline=True)
 def step(k: int, x, st, run, out, plant, law):
     """One control step: the tick at ``t_k``, then the plant to ``t_k + T``.
 

@@ -57,7 +57,7 @@ def encoder_angles(x, sn):
                     encoder_count(w[2], wr[2], kw, phw[2]) / kw)
 
 
-@kernel
+@kernel(inline=True)
 def measure(k: int, x, ss, sn, model, true):
     """What the sensors give the controller at tick ``k``.
 

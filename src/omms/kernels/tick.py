@@ -37,13 +37,13 @@ from .slaves import begin
 __all__ = ["reference", "observe", "actuate", "write_row", "status", "tick"]
 
 
-@kernel
+@kernel(inline=True)
 def reference(ref, k: int):
     """The Reference at sample ``k`` of the run's reference table ``ref`` ((n + 1, 9), W)."""
     return Reference(row3(ref, k, 0), row3(ref, k, 3), row3(ref, k, 6))
 
 
-@kernel
+@kernel(inline=True)
 def observe(k: int, x, st, run):
     """What the controller is given at tick ``k``, and the true disturbance.
 
@@ -63,7 +63,7 @@ def observe(k: int, x, st, run):
     return y, ss, fd, taud
 
 
-@kernel
+@kernel(inline=True)
 def actuate(x, y, cmd, setpoints, st, run):
     """From the law's command to what reaches the motors at the tick.
 
@@ -91,7 +91,7 @@ def _put(row, i: int, rec) -> int:
     return i
 
 
-@kernel
+@kernel(inline=True)
 def write_row(row, t: float, x, ref, kin, cmd, nsat: int, fd, taud, log, run) -> None:
     """One row of the time series (omms.kernels.records.COLUMNS) for the tick at ``t`` (s).
 
@@ -120,7 +120,7 @@ def write_row(row, t: float, x, ref, kin, cmd, nsat: int, fd, taud, log, run) ->
                              kin.detJ))
 
 
-@kernel
+@kernel(inline=True)
 def status(k: int, n: int, detJ: float, cmd) -> int:
     """The Status after tick ``k`` of ``0..n``: singular Jacobian, bad command, done, running."""
     if abs(detJ) <= DET_J_MIN:
@@ -136,7 +136,7 @@ def status(k: int, n: int, detJ: float, cmd) -> int:
     return Status.RUNNING
 
 
-@kernel
+@kernel(inline=True)
 def tick(k: int, x, st, run, out, law):
     """Control tick ``k``: the row ``out[k]`` written; ``(LoopState, command, Status)``.
 

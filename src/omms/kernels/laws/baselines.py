@@ -19,7 +19,7 @@ from .paper import terms
 __all__ = ["pid_law"]
 
 
-@kernel
+@kernel(inline=True)
 def pid_law(y, ref, kin, st, ctl):
     """One sample of the PID baseline: ``(Command, Setpoints, PaperState, PaperLog)``.
 

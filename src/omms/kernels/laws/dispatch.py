@@ -9,7 +9,7 @@ from .paper import paper_law
 __all__ = ["control"]
 
 
-@kernel
+@kernel(inline=True)
 def control(law, t: float, y, ref, kin, st, ctl):
     """The built-in law of ``ctl.options.kind`` at time ``t`` (s).
 

@@ -24,7 +24,7 @@ from .kinematic import desired_rates
 __all__ = ["terms", "paper_law"]
 
 
-@kernel
+@kernel(inline=True)
 def terms(y, ref, kin, st, ctl):
     """Everything the paper's laws compute at one tick.
 
@@ -122,7 +122,7 @@ def terms(y, ref, kin, st, ctl):
     return Command(u, tau), thd, add3(thdd_d, mu), acc, state, log
 
 
-@kernel
+@kernel(inline=True)
 def paper_law(y, ref, kin, st, ctl):
     """One sample of the paper's controller: ``(Command, Setpoints, PaperState, PaperLog)``.
 
