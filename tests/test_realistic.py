@@ -151,25 +151,34 @@ def test_pid_baseline_needs_the_slave_loops_and_is_worse():
 
 
 def test_anti_windup_freezes_the_integral_of_a_clipped_joint():
-    from omms import controllers, plant
-    from omms.path import Path
-    from omms.sensors import ideal_measurement
-    from omms.simulation import initial_plant_state
+    from omms import pack
+    from omms.kernels.endeffector import kinematics
+    from omms.kernels.laws.paper import paper_law
+    from omms.kernels.records import Measurement, Reference
     out = {}
+    nan3 = (math.nan,) * 3
     for aw in (False, True):
         s = sc.load("paper", [f"controller.anti_windup={str(aw).lower()}"])
-        mp = plant.pack_params(s.model_robot)
-        g = controllers.pack_gains(s.controller.gains)
-        o = controllers.pack_options(s.controller)
-        y = ideal_measurement(initial_plant_state(s))
-        ref = Path(s.path).reference(np.array([0.0]))[0]
-        xc = controllers.initial_state()
-        cmd, xc, _ = controllers.paper_step(y, ref, np.zeros(6), np.zeros(12), xc, mp, g, o, 0.01)
-        last = np.zeros(12)
-        last[0:6] = cmd
-        last[9] = 1.0                        # joint 1 was clipped, joints 2 and 3 were not
-        _, xc2, _ = controllers.paper_step(y, ref, np.zeros(6), last, xc, mp, g, o, 0.01)
-        out[aw] = (xc, xc2)
+        ctl = pack.controller_record(s)
+        x = pack.initial_state(s)
+        r = s.path_model.reference(np.array([0.0]))[0]
+        ref = Reference(tuple(r[0:3]), tuple(r[3:6]), tuple(r[6:9]))
+        m = ctl.model
+
+        def measure(cmd, clipped):
+            y = Measurement((x.X_C, x.Y_C, x.Phi_C), (0.0, 0.0, 0.0),
+                            (x.theta1, x.theta2, x.theta3), (0.0, 0.0, 0.0), cmd.u, cmd.tau,
+                            clipped, nan3, nan3)
+            return y, kinematics(y.q_WC, y.dq_WC, y.theta, y.dtheta, ref.q_R, m.L1, m.L2, m.L3,
+                                 ctl.p_P)
+        zero = pack.initial_loop_state(None).held
+        y, kin = measure(zero, (0.0,) * 6)
+        st0 = pack.initial_law_state()
+        cmd, _, st1, _ = paper_law(y, ref, kin, st0, ctl)
+        # joint 1 was clipped over the last period, joints 2 and 3 were not
+        y, kin = measure(cmd, (0.0, 0.0, 0.0, 1.0, 0.0, 0.0))
+        _, _, st2, _ = paper_law(y, ref, kin, st1, ctl)
+        out[aw] = (st1.Iv, st2.Iv)
     (a0, a1), (b0, b1) = out[False], out[True]
     assert a1[0] != a0[0]                    # without anti-windup joint 1 integrates on
     assert b1[0] == b0[0]                    # with it, its integral is frozen
