@@ -1,8 +1,11 @@
-"""Independent-oracle tests of omms.arm (Eqs. 16-18 and the appendix).
+"""Independent-oracle tests of omms.kernels.arm (Eqs. 16-18 and the appendix).
 
 Oracles: central finite differences, numpy.linalg.det, a sympy Lagrangian
 derivation written here, Pinocchio's CRBA / RNEA on an equivalent model, and
 conservation of kinetic energy of the unforced arm.
+
+The kernels take tuples (link_vectors, joint_trig) and return tuples, 9-tuples
+for matrices; the helpers below wrap them as arrays for numpy.
 """
 import math
 
@@ -10,7 +13,35 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from omms import arm
+from omms.kernels import arm
+
+
+def fk_local(theta, L1, L2, L3):
+    """Eq. 16 as an array, from the kernel's link vectors."""
+    return np.array(arm.fk_local(*arm.link_vectors(theta, L1, L2, L3)))
+
+
+def jacobian(theta, L1, L2, L3):
+    """Eq. 17 as a 3x3 array."""
+    X, Y, _ = arm.link_vectors(theta, L1, L2, L3)
+    return np.array(arm.jacobian(X, Y)).reshape(3, 3)
+
+
+def mass_matrix_derived(theta, m1, m2, m3, L1, L2, L3):
+    return np.array(arm.mass_matrix_derived(arm.joint_trig(theta), m1, m2, m3, L1, L2,
+                                            L3)).reshape(3, 3)
+
+
+def coriolis_derived(theta, dtheta, m1, m2, m3, L1, L2, L3):
+    return np.array(arm.coriolis_derived(arm.joint_trig(theta), dtheta, m1, m2, m3, L1, L2, L3))
+
+
+def mass_matrix_printed(theta, m1, m2, m3, Lo):
+    return np.array(arm.mass_matrix_printed(arm.joint_trig(theta), m1, m2, m3, Lo)).reshape(3, 3)
+
+
+def coriolis_printed(theta, dtheta, m1, m2, m3, Lo):
+    return np.array(arm.coriolis_printed(arm.joint_trig(theta), dtheta, m1, m2, m3, Lo))
 
 
 def random_arm(rng):
@@ -26,12 +57,12 @@ def random_arm(rng):
 
 def test_fk_local_hand_values():
     """Oracle: hand geometry; straight arm along x, and the desired posture (45, 90, -45) deg."""
-    np.testing.assert_allclose(arm.fk_local(np.zeros(3), 0.1, 0.2, 0.3), [0.6, 0.0, 0.0],
+    np.testing.assert_allclose(fk_local(np.zeros(3), 0.1, 0.2, 0.3), [0.6, 0.0, 0.0],
                                atol=1e-15)
     th = np.radians([45.0, 90.0, -45.0])
     s = math.sqrt(0.5)
     # link1 at 45 deg, link2 at 135 deg, link3 at 90 deg
-    np.testing.assert_allclose(arm.fk_local(th, 0.1, 0.2, 0.3),
+    np.testing.assert_allclose(fk_local(th, 0.1, 0.2, 0.3),
                                [0.1 * s - 0.2 * s, 0.1 * s + 0.2 * s + 0.3, math.pi / 2],
                                atol=1e-15)
 
@@ -43,12 +74,12 @@ def test_jacobian_matches_finite_differences():
     for _ in range(10):
         _, L = random_arm(rng)
         th = rng.uniform(-math.pi, math.pi, size=3)
-        J = arm.jacobian(th, *L)
+        J = jacobian(th, *L)
         Jfd = np.empty((3, 3))
         for j in range(3):
             d = np.zeros(3)
             d[j] = h
-            Jfd[:, j] = (arm.fk_local(th + d, *L) - arm.fk_local(th - d, *L)) / (2 * h)
+            Jfd[:, j] = (fk_local(th + d, *L) - fk_local(th - d, *L)) / (2 * h)
         np.testing.assert_allclose(J, Jfd, rtol=0, atol=1e-8)
 
 
@@ -59,7 +90,7 @@ def test_jacobian_det():
         _, L = random_arm(rng)
         th = rng.uniform(-math.pi, math.pi, size=3)
         d = arm.jacobian_det(th, L[0], L[1])
-        assert d == pytest.approx(np.linalg.det(arm.jacobian(th, *L)), rel=1e-10, abs=1e-14)
+        assert d == pytest.approx(np.linalg.det(jacobian(th, *L)), rel=1e-10, abs=1e-14)
         assert d == pytest.approx(L[0] * L[1] * math.sin(th[1]), rel=1e-12, abs=1e-15)
     assert arm.jacobian_det(np.array([0.3, 0.0, 1.0]), 0.2, 0.3) == 0.0
 
@@ -104,7 +135,7 @@ def test_mass_matrix_derived_vs_sympy_lagrangian(lagrange):
     for _ in range(10):
         m, L = random_arm(rng)
         th = rng.uniform(-math.pi, math.pi, size=3)
-        np.testing.assert_allclose(arm.mass_matrix_derived(th, *m, *L), fM(th, m, L),
+        np.testing.assert_allclose(mass_matrix_derived(th, *m, *L), fM(th, m, L),
                                    rtol=1e-12, atol=1e-14)
 
 
@@ -116,7 +147,7 @@ def test_coriolis_derived_vs_sympy_lagrangian(lagrange):
         m, L = random_arm(rng)
         th = rng.uniform(-math.pi, math.pi, size=3)
         dth = rng.normal(size=3) * 2
-        np.testing.assert_allclose(arm.coriolis_derived(th, dth, *m, *L), fV(th, dth, m, L),
+        np.testing.assert_allclose(coriolis_derived(th, dth, *m, *L), fV(th, dth, m, L),
                                    rtol=1e-11, atol=1e-13)
 
 
@@ -127,7 +158,7 @@ def test_mass_matrix_derived_spd_on_grid():
     g = np.linspace(-math.pi, math.pi, 37)
     for t2 in g:
         for t3 in g:
-            M = arm.mass_matrix_derived(np.array([0.7, t2, t3]), *m, *L)
+            M = mass_matrix_derived(np.array([0.7, t2, t3]), *m, *L)
             np.testing.assert_array_equal(M, M.T)
             assert np.linalg.eigvalsh(M).min() > 0
 
@@ -161,10 +192,10 @@ def test_mass_matrix_and_coriolis_vs_pinocchio():
         dth = rng.normal(size=3) * 2
         Mp = pin.crba(model, data, th).copy()
         Mp = np.triu(Mp) + np.triu(Mp, 1).T
-        np.testing.assert_allclose(arm.mass_matrix_derived(th, *m, *L), Mp, rtol=1e-10,
+        np.testing.assert_allclose(mass_matrix_derived(th, *m, *L), Mp, rtol=1e-10,
                                    atol=1e-13)
         Vp = pin.rnea(model, data, th, dth, np.zeros(3)).copy()
-        np.testing.assert_allclose(arm.coriolis_derived(th, dth, *m, *L), Vp, rtol=1e-10,
+        np.testing.assert_allclose(coriolis_derived(th, dth, *m, *L), Vp, rtol=1e-10,
                                    atol=1e-13)
 
 
@@ -198,10 +229,10 @@ def test_unforced_arm_conserves_kinetic_energy():
                                                               9.8, False)])
 
     def energy(x):
-        return 0.5 * x[3:] @ arm.mass_matrix_derived(x[:3], *m, *L) @ x[3:]
+        return 0.5 * x[3:] @ mass_matrix_derived(x[:3], *m, *L) @ x[3:]
 
     def momentum1(x):
-        return (arm.mass_matrix_derived(x[:3], *m, *L) @ x[3:])[0]
+        return (mass_matrix_derived(x[:3], *m, *L) @ x[3:])[0]
 
     E0, p0 = energy(x), momentum1(x)
     h = 1e-3
@@ -234,8 +265,7 @@ def test_printed_mass_matrix_not_positive_definite_on_large_region():
     bad = 0
     for t2 in g:
         for t3 in g:
-            M = arm.mass_matrix_printed(np.array([0.0, t2, t3]), PAPER_M, PAPER_M, PAPER_M,
-                                        PAPER_L)
+            M = mass_matrix_printed(np.array([0.0, t2, t3]), PAPER_M, PAPER_M, PAPER_M, PAPER_L)
             np.testing.assert_array_equal(M, M.T)
             bad += np.linalg.eigvalsh(M).min() <= 0
     assert bad / g.size ** 2 > 0.10
@@ -248,11 +278,11 @@ def test_printed_mass_matrix_differs_from_derived(lagrange):
     L = np.full(3, PAPER_L)
     # at theta2 = theta3 = pi/2 every cosine vanishes: the printed M12 is 0, the true one is not
     th = np.array([0.2, math.pi / 2, math.pi / 2])  # c2 = 0, c3 = 0, c23 = -1
-    Mp = arm.mass_matrix_printed(th, *m, PAPER_L)
+    Mp = mass_matrix_printed(th, *m, PAPER_L)
     Mt = fM(th, m, L)
     const12 = (m[1] / 4 + m[2] + m[2] / 4) * PAPER_L ** 2
     assert Mt[0, 1] - Mp[0, 1] == pytest.approx(const12, rel=1e-12)
-    assert arm.mass_matrix_derived(th, *m, *L)[0, 1] == pytest.approx(Mt[0, 1], rel=1e-12)
+    assert mass_matrix_derived(th, *m, *L)[0, 1] == pytest.approx(Mt[0, 1], rel=1e-12)
     assert not np.allclose(Mp, Mt, rtol=1e-3)
 
 
@@ -263,18 +293,18 @@ def test_printed_mass_matrix_agrees_with_lagrangian_where_it_should(lagrange):
     for _ in range(8):
         m = rng.uniform(0.3, 2.0, size=3)
         th = rng.uniform(-math.pi, math.pi, size=3)
-        Mp = arm.mass_matrix_printed(th, *m, PAPER_L)
+        Mp = mass_matrix_printed(th, *m, PAPER_L)
         Mt = fM(th, m, np.full(3, PAPER_L))
         assert Mp[1, 1] == pytest.approx(Mt[1, 1], rel=1e-12)
         assert Mp[2, 2] == pytest.approx(Mt[2, 2], rel=1e-12)
-        Md = arm.mass_matrix_derived(th, *m, PAPER_L, PAPER_L, PAPER_L)
+        Md = mass_matrix_derived(th, *m, PAPER_L, PAPER_L, PAPER_L)
         assert Mp[1, 1] == pytest.approx(Md[1, 1], rel=1e-12)
         assert Mp[2, 2] == pytest.approx(Md[2, 2], rel=1e-12)
         # the constant term of M11 agrees too; M12, M13, M23 lack constants, M11 halves its c2 term
         assert Mp[0, 0] - Md[0, 0] == pytest.approx(
             -(m[1] / 2 + m[2]) * PAPER_L ** 2 * math.cos(th[1]), rel=1e-9, abs=1e-15)
         # and the derived code equals the Lagrangian for equal links too
-        np.testing.assert_allclose(arm.mass_matrix_derived(th, *m, *np.full(3, PAPER_L)), Mt,
+        np.testing.assert_allclose(mass_matrix_derived(th, *m, *np.full(3, PAPER_L)), Mt,
                                    rtol=1e-12)
 
 
@@ -287,7 +317,7 @@ def test_printed_terms_typed_from_appendix():
     L2o = Lo ** 2
     M11 = ((m1 + 5 * m2 + 9 * m3) * L2o / 4 + (m2 / 2 + m3) * L2o * math.cos(t2)
            + m3 * L2o * math.cos(t2 + t3) + m3 * L2o * math.cos(t3))
-    assert arm.mass_matrix_printed(th, m1, m2, m3, Lo)[0, 0] == pytest.approx(M11, rel=1e-14)
+    assert mass_matrix_printed(th, m1, m2, m3, Lo)[0, 0] == pytest.approx(M11, rel=1e-14)
     h = m3 / 2 * L2o
     s2, s3, s23 = math.sin(t2), math.sin(t3), math.sin(t2 + t3)
     V11 = (-(m2 / 2 + m3) * L2o * (2 * w1 * w2 + w2 ** 2) * s2
@@ -295,13 +325,13 @@ def test_printed_terms_typed_from_appendix():
            - h * (2 * w1 * w3 + 2 * w2 * w3 + w3 ** 2) * s3)
     V21 = (-(m2 / 2 + m3) * L2o * w1 * w2 * s2 - h * (w1 * w2 + w1 * w3) * s23
            - h * (2 * w1 * w3 + 2 * w2 * w3 + w3 ** 2) * s3)
-    Vp = arm.coriolis_printed(th, dth, m1, m2, m3, Lo)
+    Vp = coriolis_printed(th, dth, m1, m2, m3, Lo)
     assert Vp[0] == pytest.approx(V11, rel=1e-13)
     assert Vp[1] == pytest.approx(V21, rel=1e-13)
     V31 = (-h * (w1 * w2 + w1 * w3) * math.sin(t2 + t3) - h * (w1 * w3 + w2 * w3) * math.sin(t3)
            + h * (w1 ** 2 + w1 * w2 + w1 * w3) * math.sin(t2 + t3)
            + h * (w1 ** 2 + w2 ** 2 + 2 * w1 * w2 + w1 * w3 + w2 * w3) * math.sin(t3))
-    assert arm.coriolis_printed(th, dth, m1, m2, m3, Lo)[2] == pytest.approx(V31, rel=1e-13)
+    assert coriolis_printed(th, dth, m1, m2, m3, Lo)[2] == pytest.approx(V31, rel=1e-13)
     G11 = ((m1 / 2 + m2 + m3) * g * Lo * math.cos(t1) + (m2 / 2 + m3) * g * Lo * math.cos(t1 + t2)
            + m3 / 2 * g * Lo * math.cos(t1 + t2 + t3))
     assert arm.gravity_printed(th, m1, m2, m3, Lo, g)[0] == pytest.approx(G11, rel=1e-14)

@@ -1,11 +1,12 @@
-"""The arm-platform coupling (omms.coupling) against MuJoCo's inverse dynamics of the twin."""
+"""The arm-platform coupling (omms.kernels.coupling) against MuJoCo's inverse dynamics of the
+twin."""
 import math
 
 import numpy as np
 import pytest
 
 import omms
-from omms import arm, coupling
+from omms.kernels import arm, coupling
 from omms.twin.model import TwinSpec, build_mjcf
 
 mujoco = pytest.importorskip("mujoco")
@@ -44,12 +45,14 @@ def test_arm_on_a_moving_base_matches_mujoco():
         d.qacc[0:2], d.qacc[5], d.qacc[arm_v] = a_C, dw, ddth
         mujoco.mj_inverse(m, d)
         f = d.qfrc_inverse
-        M1 = arm.mass_matrix_derived(th, a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
-        V_fixed = arm.coriolis_derived(th, dth, a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
-        V_moving = arm.coriolis_derived(th, dth + np.array([w, 0, 0]), a.m1, a.m2, a.m3, a.L1,
-                                        a.L2, a.L3)
-        tau = M1 @ ddth + V_fixed + np.array(coupling.base_motion_torques(
-            tuple(M1.ravel()), V_moving, V_fixed, phi, th, dw, a_C[0], a_C[1], coef))
+        trig = arm.joint_trig(th)
+        M1 = arm.mass_matrix_derived(trig, a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
+        V_fixed = arm.coriolis_derived(trig, dth, a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
+        V_moving = arm.coriolis_derived(trig, dth + np.array([w, 0, 0]), a.m1, a.m2, a.m3,
+                                        a.L1, a.L2, a.L3)
+        tau = (np.array(M1).reshape(3, 3) @ ddth + np.array(V_fixed)
+               + np.array(coupling.base_motion_torques(M1, V_moving, V_fixed, phi, th, dw,
+                                                       a_C[0], a_C[1], coef)))
         assert np.allclose(f[arm_v], tau, atol=2e-5)
         mp, Ip = _platform_inertia(m, d)
         push = coupling.arm_reaction(phi, th, w, dth, dw, ddth, a_C[0], a_C[1], f[arm_v[0]], coef,
@@ -65,10 +68,11 @@ def test_a_still_base_adds_nothing():
     a = robot.arm
     coef = coupling.moment_coefficients(a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
     th = np.array([0.7, 1.4, -0.6])
-    M1 = arm.mass_matrix_derived(th, a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
-    V = arm.coriolis_derived(th, np.array([0.2, -0.1, 0.3]), a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
-    assert np.allclose(coupling.base_motion_torques(tuple(M1.ravel()), V, V, 0.3, th, 0.0, 0.0,
-                                                   0.0, coef), 0.0)
+    trig = arm.joint_trig(th)
+    M1 = arm.mass_matrix_derived(trig, a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
+    V = arm.coriolis_derived(trig, np.array([0.2, -0.1, 0.3]), a.m1, a.m2, a.m3, a.L1, a.L2,
+                             a.L3)
+    assert np.allclose(coupling.base_motion_torques(M1, V, V, 0.3, th, 0.0, 0.0, 0.0, coef), 0.0)
     # The arm's moment coefficients put its centre of mass where the point masses are.
     p1 = 0.5 * a.L1 * np.array([math.cos(0.7), math.sin(0.7)])
     assert coef[2] == pytest.approx(a.m3 * a.L3 / 2) and p1[0] != 0.0
@@ -109,11 +113,12 @@ def test_coupled_accelerations_match_mujoco_forward_dynamics():
         d.qfrc_applied[0:2], d.qfrc_applied[5], d.qfrc_applied[arm_v] = gen[0:2], gen[2], tau
         mujoco.mj_forward(m, d)
         mp, Ip = _platform_inertia(m, d)
-        M1 = arm.mass_matrix_derived(th, a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
-        V1m = arm.coriolis_derived(th, dth + np.array([w, 0, 0]), a.m1, a.m2, a.m3, a.L1, a.L2,
-                                   a.L3)
-        ddq, ddth = coupling.coupled_accelerations(phi, w, th, dth, gen, tau, tuple(M1.ravel()),
-                                                   V1m, mp, Ip, coef, a.m1 + a.m2 + a.m3)
+        trig = arm.joint_trig(th)
+        M1 = arm.mass_matrix_derived(trig, a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
+        V1m = arm.coriolis_derived(trig, dth + np.array([w, 0, 0]), a.m1, a.m2, a.m3, a.L1,
+                                   a.L2, a.L3)
+        ddq, ddth = coupling.coupled_accelerations(phi, w, th, dth, gen, tau, M1, V1m, mp, Ip,
+                                                   coef, a.m1 + a.m2 + a.m3)
         assert np.allclose(ddq[0:2], d.qacc[0:2], rtol=2e-3, atol=1e-4)
         assert ddq[2] == pytest.approx(d.qacc[5], rel=2e-3, abs=1e-4)
         assert np.allclose(ddth, d.qacc[arm_v], rtol=2e-3, atol=1e-3)

@@ -3,8 +3,8 @@
 If the joints follow the commanded rates dtheta_d exactly, the tracking error
 obeys de_o/dt = -K e_o, i.e. e_i(t) = e_i(0) exp(-k_i t), whatever the platform
 does.  The oracle is that exponential; the closed loop is integrated here with
-RK4 (1 ms), dtheta_d taken from the log of controllers.paper_step at every RK
-stage, the platform moved along a prescribed smooth motion, and e_o computed
+RK4 (1 ms), dtheta_d taken from the log of omms.kernels.laws.paper.paper_law at
+every RK stage, the platform moved along a prescribed smooth motion, and e_o computed
 with an in-test forward-kinematics/error formula (independent of omms).
 """
 import dataclasses
@@ -14,11 +14,13 @@ import numpy as np
 import pytest
 
 import omms
-from omms import controllers, plant
-from omms.path import Path, PathSpec, Segment
+from omms import pack
+from omms.kernels.endeffector import kinematics
+from omms.kernels.laws.paper import paper_law
+from omms.kernels.records import Measurement, Reference
+from omms.path import PathSpec, Segment
 
-LOG = {n: i for i, n in enumerate(controllers.LOG_NAMES)}
-I_THD = [LOG["dtheta1_d"], LOG["dtheta2_d"], LOG["dtheta3_d"]]
+ZERO3 = (0.0, 0.0, 0.0)
 
 
 def fk_world(qC, th, L):
@@ -51,9 +53,7 @@ def platform_motion(qC0):
 
 
 def setup(scenario):
-    mp = plant.pack_params(scenario.model_robot)
-    gains = controllers.pack_gains(scenario.controller.gains, scenario.controller.pid)
-    opts = controllers.pack_options(scenario.controller)
+    ctl = pack.controller_record(scenario)
     a = scenario.robot.arm
     L = (a.L1, a.L2, a.L3)
     ini = scenario.initial
@@ -63,16 +63,25 @@ def setup(scenario):
     phiC = qE0[2] + math.pi / 2 - th0.sum()
     p = fk_world(np.array([0.0, 0.0, phiC]), th0, L)
     qC0 = np.array([qE0[0] - p[0], qE0[1] - p[1], phiC])
-    return mp, gains, opts, L, th0, qC0
+    return ctl, L, th0, qC0
 
 
-def desired_rates(t, th, dth_guess, path, qC, dqC, mp, gains, opts):
-    y = np.concatenate([qC(t), dqC(t), th, dth_guess])
-    ref = path.reference(t)[0]
-    _, _, log = controllers.paper_step(y, ref, np.zeros(6), np.zeros(12),
-                                       controllers.initial_state(), mp,
-                                       gains, opts, 0.01)
-    return log[I_THD]
+def paper_sample(q_WC, dq_WC, th, dth, ref, ctl):
+    """One sample of the paper's law from its initial state, on a measurement with no
+    disturbance and nothing applied or clipped before; ``ref`` is a 9-row of
+    Path.reference. Returns the Kinematics the law was given and its PaperLog."""
+    y = Measurement(tuple(q_WC), tuple(dq_WC), tuple(th), tuple(dth), ZERO3, ZERO3, (0.0,) * 6,
+                    ZERO3, ZERO3)
+    r = Reference(tuple(ref[0:3]), tuple(ref[3:6]), tuple(ref[6:9]))
+    m = ctl.model
+    kin = kinematics(y.q_WC, y.dq_WC, y.theta, y.dtheta, r.q_R, m.L1, m.L2, m.L3, ctl.p_P)
+    _, _, _, log = paper_law(y, r, kin, pack.initial_law_state(), ctl)
+    return kin, log
+
+
+def desired_rates(t, th, dth_guess, path, qC, dqC, ctl):
+    _, log = paper_sample(qC(t), dqC(t), th, dth_guess, path.reference(t)[0], ctl)
+    return np.array([log.dtheta1_d, log.dtheta2_d, log.dtheta3_d])
 
 
 def run_closed_loop(scenario, t_end=3.0, h=1e-3, iterations=1):
@@ -81,8 +90,8 @@ def run_closed_loop(scenario, t_end=3.0, h=1e-3, iterations=1):
     ``iterations`` > 1 solves the algebraic loop dtheta = dtheta_d(dtheta) by
     fixed-point iteration (needed when Eq. 21 uses the measured Phi_E rate).
     """
-    mp, gains, opts, L, th, qC0 = setup(scenario)
-    path = Path(scenario.path)
+    ctl, L, th, qC0 = setup(scenario)
+    path = scenario.path_model
     qC, dqC = platform_motion(qC0)
     guess = np.zeros(3)
 
@@ -90,7 +99,7 @@ def run_closed_loop(scenario, t_end=3.0, h=1e-3, iterations=1):
         nonlocal guess
         d = guess
         for _ in range(iterations):
-            d = desired_rates(t, th, d, path, qC, dqC, mp, gains, opts)
+            d = desired_rates(t, th, d, path, qC, dqC, ctl)
         guess = d
         return d
 
@@ -106,7 +115,7 @@ def run_closed_loop(scenario, t_end=3.0, h=1e-3, iterations=1):
         t += h
         ts.append(t)
         es.append(e_o(path.reference(t)[0, 0:3], fk_world(qC(t), th, L)))
-    return np.array(ts), np.array(es), gains[controllers.G_K]
+    return np.array(ts), np.array(es), np.array(ctl.gains.K)
 
 
 def with_gains_and_path(scenario, K=None, path=None, phi_dot_E=None):
@@ -160,36 +169,30 @@ def test_commanded_rates_do_not_depend_on_measured_joint_rates():
     """Oracle: Eq. 21 reads q_E, V_R, V_C, W_C but not dtheta; with the default (commanded Phi_E
     rate) the log's dtheta_d must not change when y's dtheta does."""
     sc = omms.load("paper")
-    mp, gains, opts, L, th0, qC0 = setup(sc)
-    path = Path(sc.path)
+    ctl, L, th0, qC0 = setup(sc)
+    path = sc.path_model
     qC, dqC = platform_motion(qC0)
     rng = np.random.default_rng(51)
     for _ in range(5):
         t = rng.uniform(0, 10)
         th = th0 + rng.normal(size=3) * 0.1
-        a = desired_rates(t, th, np.zeros(3), path, qC, dqC, mp, gains, opts)
-        b = desired_rates(t, th, rng.normal(size=3), path, qC, dqC, mp, gains, opts)
+        a = desired_rates(t, th, np.zeros(3), path, qC, dqC, ctl)
+        b = desired_rates(t, th, rng.normal(size=3), path, qC, dqC, ctl)
         np.testing.assert_array_equal(a, b)
-        # the logged e1..e3 equal the in-test Eq. 19
-        y = np.concatenate([qC(t), dqC(t), th, np.zeros(3)])
+        # the e1..e3 the law is given (and the tick logs, omms.kernels.tick.write_row) equal
+        # the in-test Eq. 19
         ref = path.reference(t)[0]
-        _, _, log = controllers.paper_step(y, ref, np.zeros(6), np.zeros(12),
-                                       controllers.initial_state(), mp,
-                                           gains, opts, 0.01)
-        np.testing.assert_allclose(log[[LOG["e1"], LOG["e2"], LOG["e3"]]],
-                                   e_o(ref[0:3], fk_world(qC(t), th, L)), atol=1e-15)
+        kin, _ = paper_sample(qC(t), dqC(t), th, np.zeros(3), ref, ctl)
+        np.testing.assert_allclose(kin.e_o, e_o(ref[0:3], fk_world(qC(t), th, L)), atol=1e-15)
 
 
 def test_zero_error_and_static_scene_gives_zero_rates():
     """Oracle: Eq. 21 with e_o = 0, V_R = 0 and a resting platform commands dtheta_d = 0."""
     sc = omms.load("paper")
-    mp, gains, opts, L, th0, qC0 = setup(sc)
+    ctl, L, th0, qC0 = setup(sc)
     th = th0 + np.array([0.1, -0.2, 0.15])
     qE = fk_world(qC0, th, L)
     ref = np.concatenate([qE, np.zeros(6)])
-    y = np.concatenate([qC0, np.zeros(3), th, np.zeros(3)])
-    _, _, log = controllers.paper_step(y, ref, np.zeros(6), np.zeros(12),
-                                       controllers.initial_state(), mp,
-                                       gains, opts, 0.01)
-    np.testing.assert_allclose(log[I_THD], 0.0, atol=1e-15)
-    np.testing.assert_allclose(log[[LOG["e1"], LOG["e2"], LOG["e3"]]], 0.0, atol=1e-15)
+    kin, log = paper_sample(qC0, np.zeros(3), th, np.zeros(3), ref, ctl)
+    np.testing.assert_allclose([log.dtheta1_d, log.dtheta2_d, log.dtheta3_d], 0.0, atol=1e-15)
+    np.testing.assert_allclose(kin.e_o, 0.0, atol=1e-15)

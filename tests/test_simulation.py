@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 import omms
-from omms import analysis, platform
-from omms.endeffector import tracking_error
+from omms import analysis
+from omms.kernels.endeffector import tracking_error
+from omms.kernels.platform import wheel_directions, wheel_speeds
 
 
 @pytest.fixture(scope="module")
@@ -57,12 +58,13 @@ def test_recorded_series_satisfy_the_equations(run60):
     k = r.scenario.controller.gains.k
     for i in range(0, r.t.size, 997):
         phi = r["Phi_C"][i]
-        dq = np.array([r["dX_C"][i], r["dY_C"][i], r["dPhi_C"][i]])
-        w = platform.wheel_speeds(phi, dq, L, rw)  # Eq. 6
+        dq = (r["dX_C"][i], r["dY_C"][i], r["dPhi_C"][i])
+        w = wheel_speeds(*wheel_directions(phi), dq, L, rw)  # Eq. 6
         assert np.allclose(w, [r["w1"][i], r["w2"][i], r["w3"][i]], atol=1e-12)
-        qR = np.array([r["X_R"][i], r["Y_R"][i], r["Phi_R"][i]])
-        qE = np.array([r["X_E"][i], r["Y_E"][i], r["Phi_E"][i]])
-        assert np.allclose(tracking_error(qR, qE), [r["e1"][i], r["e2"][i], r["e3"][i]])  # Eq. 19
+        qR = (r["X_R"][i], r["Y_R"][i], r["Phi_R"][i])
+        qE = (r["X_E"][i], r["Y_E"][i], r["Phi_E"][i])
+        e_o = tracking_error(qR, qE, math.cos(qE[2]), math.sin(qE[2]))
+        assert np.allclose(e_o, [r["e1"][i], r["e2"][i], r["e3"][i]])  # Eq. 19
         for j, n in enumerate(("4", "5", "6")):  # Eq. 37
             assert r["S" + n][i] == pytest.approx(r["de" + n][i] + k[j] * r["e" + n][i], abs=1e-12)
         e6 = r["theta1"][i] + r["theta2"][i] + r["theta3"][i] - math.pi / 2  # Eq. 48

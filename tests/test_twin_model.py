@@ -5,13 +5,21 @@ import numpy as np
 import pytest
 
 import omms
-from omms import platform
+from omms import pack
 from omms.config import ConfigError
-from omms.arm import fk_local
+from omms.kernels import arm
+from omms.kernels.arm import fk_local, link_vectors
+from omms.kernels.platform import wheel_directions, wheel_matrix
+from omms.kernels.records import Command
 from omms.twin.model import TwinSpec, build_mjcf, mass_budget, rolling_radius_profile
 
 mujoco = pytest.importorskip("mujoco")
 THD = np.radians([45.0, 90.0, -45.0])
+
+
+def _wheel_matrix(phi, L):
+    """H^{-1} of Eqs. 5-6 at heading phi as a 3x3 array."""
+    return np.array(wheel_matrix(*wheel_directions(phi), L)).reshape(3, 3)
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +53,7 @@ def test_arm_kinematics_equal_eq16(robot):
         start = (rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-3, 3))
         m, d = _model(robot, start=start, theta0=tuple(th))
         mujoco.mj_forward(m, d)
-        p = fk_local(th, robot.arm.L1, robot.arm.L2, robot.arm.L3)
+        p = fk_local(*link_vectors(tuple(th), robot.arm.L1, robot.arm.L2, robot.arm.L3))
         c, s = math.cos(start[2]), math.sin(start[2])
         want = (start[0] + c * p[0] - s * p[1], start[1] + s * p[0] + c * p[1])
         got = d.site("E").xpos
@@ -73,7 +81,7 @@ def test_open_loop_twist_matches_eqs_5_to_12(robot, twist, wheels):
     p = robot.platform
     for _ in range(300):
         mujoco.mj_step(m, d)
-    z = platform.wheel_matrix(0.0, p.L) @ np.array(twist) / p.r
+    z = _wheel_matrix(0.0, p.L) @ np.array(twist) / p.r
     d.ctrl[:3] = p.beta_eff * p.r * z / p.alpha_eff   # Eq. 11 with no net rim force
     seen = []
     for i in range(3000):
@@ -104,21 +112,22 @@ def test_settles_on_its_rollers(robot):
 
 def test_twin_state_is_consistent_with_its_own_motion():
     """The twin's state (omms layout) against finite differences of its own positions."""
-    from omms.twin.run import TwinPlant
-    from omms.simulation import initial_plant_state
+    from omms.twin.plant import TwinPlant
     s = omms.load("paper", ["plant=mujoco", "robot.platform.motor_constants=physical"])
-    x0 = initial_plant_state(s)
+    x0 = pack.initial_state(s)
     tw = TwinPlant(s, x0)
-    assert np.allclose(tw.state()[:6], x0[:6], atol=1e-9)
+    assert np.allclose(np.array(tw.state())[:6], np.array(x0)[:6], atol=1e-9)
     p = s.robot.platform
-    cmd = np.zeros(6)
-    cmd[:3] = p.beta_eff * (platform.wheel_matrix(x0[2], p.L) @ np.array([0.02, 0.01, 0.2])) / p.alpha_eff
-    cmd[3:] = [0.01, -0.005, 0.002]
-    pp = omms.plant.pack_params(s.robot, None)
+    u = p.beta_eff * (_wheel_matrix(x0.Phi_C, p.L) @ np.array([0.02, 0.01, 0.2])) / p.alpha_eff
+    cmd = Command(tuple(float(v) for v in u), (0.01, -0.005, 0.002))
+    # The command held over each 10 ms period, without any disturbance.
+    run, x, st = pack.run_records(s, 60)
+    assert run.T == 0.01 and not run.servo.slaves.on
+    run = run._replace(plant=run.plant._replace(disturbance=pack.disturbance_record(None)))
     xs = []
     for k in range(60):
-        xs.append(tw.state())
-        tw.advance(cmd, 0.01 * k, 0.01, pp)
+        xs.append(np.array(tw.state()))
+        x, st, _status = tw.advance(k, x, cmd, st, run)
     xs = np.array(xs)
     rate = (xs[42] - xs[40]) / 0.02
     assert np.allclose(rate[[0, 1, 2, 3, 4, 5]], xs[41][[6, 7, 8, 9, 10, 11]], rtol=0.02, atol=2e-4)
@@ -146,7 +155,6 @@ def test_a_diverging_twin_run_stops_with_a_message():
 def test_twin_arm_dynamics_equal_the_derived_lagrangian(robot):
     """MuJoCo's mass matrix and bias forces of the arm (platform welded) against Eq. 18 as
     derived; they differ only by the links' tiny rotational inertia (3 x 1e-6 kg m^2)."""
-    from omms import arm
     a = robot.arm
     rng = np.random.default_rng(3)
     for _ in range(4):
@@ -157,9 +165,12 @@ def test_twin_arm_dynamics_equal_the_derived_lagrangian(robot):
         mujoco.mj_forward(m, d)
         M = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, d, M)
-        Md = arm.mass_matrix_derived(th, a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
+        trig = arm.joint_trig(tuple(th))
+        Md = np.array(arm.mass_matrix_derived(trig, a.m1, a.m2, a.m3, a.L1, a.L2,
+                                              a.L3)).reshape(3, 3)
         assert np.allclose(M[np.ix_(av, av)], Md, atol=4e-6)
-        V = arm.coriolis_derived(th, d.qvel[av], a.m1, a.m2, a.m3, a.L1, a.L2, a.L3)
+        V = np.array(arm.coriolis_derived(trig, tuple(d.qvel[av]), a.m1, a.m2, a.m3, a.L1,
+                                          a.L2, a.L3))
         assert np.allclose(d.qfrc_bias[av], V, atol=1e-10)
 
 

@@ -1,39 +1,49 @@
-"""Tests of omms.velocity_estimation: rates from sampled positions, their lag, and odometry.
+"""Tests of the rate estimators: rates from sampled positions, their lag, and odometry.
+
+The spec and the analysis are omms.sensors.estimators, the estimators and odometry
+the kernels of omms.kernels.estimation.
 
 Oracles: constant-rate ramps and sinusoids with closed-form rates, a least-squares
 fit of the estimate's phase (independent of the response functions), the
 closed-form lags stated in the module docstring, the exact integral of a
-constant body-frame velocity, the encoder model of omms.joint_sensors, and the
-Python functions for their numba-compiled twins.
+constant body-frame velocity, the encoder model of omms.kernels.adc, and the
+Python kernels for their numba-compiled twins.
 """
 import math
 
 import numpy as np
 import pytest
 
-from omms import joint_sensors, linalg3, platform, velocity_estimation as ve
+from omms import engine
 from omms.config import ConfigError, from_dict
+from omms.kernels import adc, estimation
+from omms.kernels.platform import wheel_directions, wheel_speeds
+from omms.kernels.records import Estimator, EstimatorParams, Method
+from omms.sensors import JointSensorSpec, estimators as ve
 
 T = 0.01
-K_WHEEL = joint_sensors.JointSensorSpec().wheel_counts_per_rad   # 142000 / 2 pi counts/rad
-
-
-def njit_modules(*mods):
-    """numba twins of ``mods``, built exactly as omms.engine builds the compiled engine."""
-    from omms.engine import compile_modules
-    return compile_modules(list(mods), tag="tests-")
+K_WHEEL = JointSensorSpec().wheel_counts_per_rad   # 142000 / 2 pi counts/rad
+ZERO3 = (0.0, 0.0, 0.0)
 
 
 def packed(method, **kw):
-    return ve.VelocityEstimatorSpec(method=method, **kw).pack(T)
+    return ve.VelocityEstimatorSpec(method=method, **kw).params(T)
 
 
-def run(vp, z):
-    """Estimates for the position samples z (n, channels), starting from rest."""
-    st = ve.rate_estimator_init(z[0], np.zeros(z.shape[1]))
+def _t3(v):
+    """A row of up to three channels as a 3-tuple (missing channels 0)."""
+    v = [float(x) for x in v]
+    return tuple(v + [0.0] * (3 - len(v)))
+
+
+def run(vp, z, K=estimation):
+    """Estimates for the position samples z (n, channels <= 3), starting from rest."""
+    nc = z.shape[1]
+    est = Estimator(_t3(z[0]), ZERO3)
     out = np.zeros_like(z)
     for k in range(1, z.shape[0]):
-        out[k] = ve.rate_estimator_step(st, z[k], vp)
+        rate, est = K.rate_estimator_step(est, _t3(z[k]), vp)
+        out[k] = rate[:nc]
     return out
 
 
@@ -65,8 +75,8 @@ def test_encoder_quantised_ramp_within_one_count_per_period(method):
     mean over 2 s is exact to 1/(k * 2 s)."""
     t = np.arange(401) * T
     ang = 0.15 * t
-    counts = joint_sensors.encoder_counts(ang, np.zeros(401), K_WHEEL, np.full(401, 0.37))
-    z = joint_sensors.encoder_angles(counts, np.zeros(401), K_WHEEL)[:, None]
+    counts = np.array([adc.encoder_count(a, 0.0, K_WHEEL, 0.37) for a in ang])
+    z = np.array([adc.encoder_angle(c, 0.0, K_WHEEL) for c in counts])[:, None]
     est = run(packed(method), z)[:, 0]
     settled = est[100:]
     assert np.all(np.abs(settled - 0.15) <= 1.0 / (K_WHEEL * T) + 1e-12)
@@ -124,11 +134,16 @@ def test_alpha_beta_gains_place_a_double_pole():
 
 
 def test_lowpass_coefficient_is_the_zoh_discretisation():
-    """Oracle: the step response of 1/(tau s + 1) sampled every T is 1 - exp(-k T / tau)."""
+    """Oracle: the step response of 1/(tau s + 1) sampled every T is 1 - exp(-k T / tau).
+
+    The low-pass estimator fed a unit-rate ramp from rest sees a unit step of its
+    difference rate, so its estimate is the low-pass's step response."""
     a = ve.lowpass_coefficient(0.02, T)
-    y = np.zeros(1)
+    vp = packed("lowpass", tau=0.02)
+    assert vp.a == a
+    est = Estimator(ZERO3, ZERO3)
     for k in range(1, 11):
-        y = ve.lowpass_update(y, np.ones(1), a)
+        y, est = estimation.rate_estimator_step(est, (k * T, k * T, k * T), vp)
         assert y[0] == pytest.approx(1 - math.exp(-k * T / 0.02), rel=1e-12)
 
 
@@ -142,9 +157,10 @@ def test_odometry_exact_for_translation_and_bounded_for_turning():
     L, r = 0.18, 0.04
     for w in (0.0, 0.5):
         v_P = np.array([0.02, 0.01])
-        dwheel = platform.wheel_speeds(0.0, np.array([v_P[0], v_P[1], w]), L, r) * T
+        S, C = wheel_directions(0.0)
+        dwheel = tuple(z * T for z in wheel_speeds(S, C, (v_P[0], v_P[1], w), L, r))
         q = np.array([0.4, 0.4, 0.3])
-        q1 = ve.odometry_step(q, dwheel, L, r)
+        q1 = np.array(estimation.odometry_step(tuple(q), dwheel, L, r))
         mid = q[2] + 0.5 * w * T
         c, s = math.cos(mid), math.sin(mid)
         f = 1.0 if w == 0 else math.sin(w * T / 2) / (w * T / 2)
@@ -164,24 +180,24 @@ def test_spec_validation_and_pack():
     with pytest.raises(ConfigError, match="tau"):
         from_dict(ve.VelocityEstimatorSpec, {"tau": 0.0})
     vp = packed("lowpass", tau=0.05)
-    assert vp.shape == (ve.VE_SIZE,)
-    assert vp[ve.VE_METHOD] == ve.M_LOWPASS and vp[ve.VE_T] == T
-    assert vp[ve.VE_A] == pytest.approx(1 - math.exp(-0.2))
+    assert isinstance(vp, EstimatorParams)
+    assert type(vp.method) is int and all(type(v) is float for v in vp[1:])
+    assert vp.method == Method.LOWPASS and vp.T == T
+    assert vp.a == pytest.approx(1 - math.exp(-0.2))
 
 
 def test_hot_functions_compile_with_numba_and_agree():
-    _, _, nb = njit_modules(linalg3, platform, ve)
+    nb = engine.get("compiled").estimation
     rng = np.random.default_rng(0)
     z = np.cumsum(rng.normal(0.0, 0.01, (30, 3)), axis=0)
     for method in ve.ESTIMATORS:
         vp = packed(method)
-        st_py = ve.rate_estimator_init(z[0], np.zeros(3))
-        st_nb = nb.rate_estimator_init(z[0], np.zeros(3))
+        st_py = st_nb = Estimator(_t3(z[0]), ZERO3)
         for k in range(1, 30):
-            np.testing.assert_allclose(nb.rate_estimator_step(st_nb, z[k], vp),
-                                       ve.rate_estimator_step(st_py, z[k], vp), rtol=1e-13,
-                                       atol=1e-13)
-        np.testing.assert_allclose(st_nb, st_py, rtol=1e-13, atol=1e-13)
-    q, dw = np.array([0.1, 0.2, 0.3]), rng.normal(0.0, 0.01, 3)
+            r_nb, st_nb = nb.rate_estimator_step(st_nb, _t3(z[k]), vp)
+            r_py, st_py = estimation.rate_estimator_step(st_py, _t3(z[k]), vp)
+            np.testing.assert_allclose(r_nb, r_py, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(np.array(st_nb), np.array(st_py), rtol=1e-13, atol=1e-13)
+    q, dw = (0.1, 0.2, 0.3), _t3(rng.normal(0.0, 0.01, 3))
     np.testing.assert_allclose(nb.odometry_step(q, dw, 0.18, 0.04),
-                               ve.odometry_step(q, dw, 0.18, 0.04), rtol=0, atol=1e-15)
+                               estimation.odometry_step(q, dw, 0.18, 0.04), rtol=0, atol=1e-15)
