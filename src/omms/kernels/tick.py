@@ -64,14 +64,14 @@ def observe(k: int, x, st, run):
 
 
 @kernel(inline=True)
-def actuate(x, y, cmd, setpoints, st, run):
+def actuate(x, y, cmd, setpoints, st, sv):
     """From the law's command to what reaches the motors at the tick.
 
     The slaves take ``cmd`` as their feed-forward and run their first sample (when
     the hierarchy is on), the one-sample delay swaps in the held command (when on),
-    and the limits clip. Returns ``(command, ServoState, held, Applied, nsat)``.
+    and the limits clip (``sv`` the run's Servo). Returns ``(command, ServoState,
+    held, Applied, nsat)``.
     """
-    sv = run.servo
     servo = st.servo
     if sv.slaves.on:
         cmd, servo = begin(x, cmd, setpoints, y.q_WC[2], servo, sv)
@@ -92,19 +92,19 @@ def _put(row, i: int, rec) -> int:
 
 
 @kernel(inline=True)
-def write_row(row, t: float, x, ref, kin, cmd, nsat: int, fd, taud, log, run) -> None:
+def write_row(row, t: float, x, ref, kin, cmd, nsat: int, fd, taud, log, rb, p_P,
+              exact: bool) -> None:
     """One row of the time series (omms.kernels.records.COLUMNS) for the tick at ``t`` (s).
 
     ``kin`` are the measured kinematics; the true ones are computed from ``x`` with the
-    true link lengths, unless the measurement is exact (``run.exact``: then they are
-    the same numbers).
+    true robot ``rb`` and target point ``p_P``, unless the measurement is ``exact``
+    (then they are the same numbers).
     """
-    rb = run.plant.robot
     true = kin
-    if not run.exact:
+    if not exact:
         true = kinematics((x.X_C, x.Y_C, x.Phi_C), (x.dX_C, x.dY_C, x.dPhi_C),
                           (x.theta1, x.theta2, x.theta3), (x.dtheta1, x.dtheta2, x.dtheta3),
-                          ref.q_R, rb.L1, rb.L2, rb.L3, run.p_P)
+                          ref.q_R, rb.L1, rb.L2, rb.L3, p_P)
     S, C = wheel_directions(x.Phi_C)
     w = wheel_speeds(S, C, (x.dX_C, x.dY_C, x.dPhi_C), rb.L, rb.r)
     qE, eo, e, VE = true.q_WE, true.e_o, true.e, true.V_WE
@@ -150,7 +150,8 @@ def tick(k: int, x, st, run, out, law):
     m = ctl.model
     kin = kinematics(y.q_WC, y.dq_WC, y.theta, y.dtheta, ref.q_R, m.L1, m.L2, m.L3, ctl.p_P)
     cmd, sp, law_state, log = control(law, t, y, ref, kin, st.law, ctl)
-    cmd, servo, held, applied, nsat = actuate(x, y, cmd, sp, st, run)
-    write_row(out[k], t, x, ref, kin, cmd, nsat, fd, taud, log, run)
+    cmd, servo, held, applied, nsat = actuate(x, y, cmd, sp, st, run.servo)
+    write_row(out[k], t, x, ref, kin, cmd, nsat, fd, taud, log, run.plant.robot, run.p_P,
+              run.exact)
     return (LoopState(law_state, ss, servo, held, applied), cmd,
             status(k, run.n, kin.detJ, cmd))

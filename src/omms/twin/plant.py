@@ -69,16 +69,21 @@ class TwinPlant:
                               "steps of a control period")
         self._stride = self._steps // ns
         mujoco.mj_forward(self.model, self.data)
+        # Views into MuJoCo's buffers, looked up once: the loop reads them every step.
+        d = self.data
+        self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
+        self._qfrc, self._xfrc = d.qfrc_applied, d.xfrc_applied
+        self._xmat = d.body("platform").xmat
 
     def state(self) -> State:
         """The twin's state now, laid out as the analytic plant's (omms.kernels.records.State)."""
-        q, v = self.data.qpos, self.data.qvel
+        q, v = self._qpos, self._qvel
         w, qx, qy, qz = q[3], q[4], q[5], q[6]
         yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         # Keep the heading continuous across +-pi, as the analytic plant's is.
         self._yaw += (yaw - self._yaw + math.pi) % (2.0 * math.pi) - math.pi
-        R = self.data.body("platform").xmat.reshape(3, 3)
-        wz = float(R[2] @ v[3:6])          # body angular velocity -> world z
+        R = self._xmat                      # row-major 3x3
+        wz = float(R[6] * v[3] + R[7] * v[4] + R[8] * v[5])  # body angular velocity -> world z
         a, av, wq = self._arm_q, self._arm_v, self._wheel_q
         return State(float(q[0]), float(q[1]), self._yaw, float(q[a[0]]), float(q[a[1]]),
                      float(q[a[2]]), float(v[0]), float(v[1]), wz, float(v[av[0]]),
@@ -86,13 +91,11 @@ class TwinPlant:
                      float(q[wq[2]]))
 
     def _command(self, cmd) -> None:
-        d = self.data
-        d.ctrl[0:3] = cmd.u
-        d.ctrl[3:6] = cmd.tau
+        self._ctrl[:] = (*cmd.u, *cmd.tau)
         if not self._reaction:
             # Joint 1's motor torque acts on link 1 and, by reaction, -tau1 on the platform
             # about the vertical; this cancels the platform's share.
-            d.xfrc_applied[self._platform, 5] = d.ctrl[3]
+            self._xfrc[self._platform, 5] = self._ctrl[3]
 
     def advance(self, k: int, x: State, cmd, st: LoopState, run):
         """The twin over period ``k`` with ``cmd`` held (and the slaves between): the loop's
@@ -109,20 +112,23 @@ class TwinPlant:
         servo, applied = st.servo, st.applied
         bad = mj.mjtWarning.mjWARN_BADQACC
         before = d.warning[bad].number
+        qfrc, dofs, stride = self._qfrc, self._arm_v, self._stride
+        warning = d.warning[bad]
         for j in range(ns):
             if j > 0:
                 x = self.state()
             cj, servo, applied = substep(j, x, cmd, servo, applied, sv)
             self._command(cj)
-            for i in range(self._stride):
-                taud = arm_disturbance(t + (j * self._stride + i) * h, dist)
-                for a in range(3):
-                    d.qfrc_applied[self._arm_v[a]] = -taud[a]
+            for i in range(stride):
+                taud = arm_disturbance(t + (j * stride + i) * h, dist)
+                qfrc[dofs] = (-taud[0], -taud[1], -taud[2])
                 mj.mj_step(m, d)
-                if d.warning[bad].number > before:
-                    return x, LoopState(st.law, st.sensors, servo, st.held, applied), \
-                        Status.DIVERGED
+            # MuJoCo resets a state whose accelerations turn non-finite and warns; later
+            # steps of the period cannot bring the run back, so looking once is enough.
+            if warning.number > before:
+                return x, LoopState(st.law, st.sensors, servo, st.held, applied), \
+                    Status.DIVERGED
         st = LoopState(st.law, st.sensors, servo, st.held, applied)
-        if not np.all(np.isfinite(d.qpos)):
+        if not np.all(np.isfinite(self._qpos)):
             return x, st, Status.DIVERGED
         return self.state(), st, Status.RUNNING
