@@ -9,3 +9,14 @@ from .simulation import SimulationResult, simulate
 
 __version__ = "0.1.0"
 __all__ = ["Scenario", "load", "simulate", "SimulationResult", "__version__"]
+
+
+def _register_envs() -> None:
+    # omms/Paper-v0 and omms/PaperTwin-v0 (omms.envs), when the gym extra is installed.
+    import importlib.util
+    if importlib.util.find_spec("gymnasium") is not None:
+        from . import envs
+        envs.register()
+
+
+_register_envs()
