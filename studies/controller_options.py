@@ -2,15 +2,17 @@
 
 Runs the paper scenario (first DURATION s: the first straight, the first arc
 and its junctions) with each candidate and prints the errors after the
-transient.  Usage: python studies/controller_options.py [DURATION]
+transient.  Usage: python studies/controller_options.py [DURATION] [MODE...] [--duration S]
 """
 import sys
 
 import numpy as np
 
 import omms
+from common import duration
 
-DURATION = float(sys.argv[1]) if len(sys.argv) > 1 else 80.0
+DURATION = duration(None)
+DURATION = DURATION or (float(sys.argv[1]) if len(sys.argv) > 1 else 80.0)
 CASES = [
     ("paper default", []),
     ("theta_dd_d = zero", ['controller.theta_dd_d="zero"']),

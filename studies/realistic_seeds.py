@@ -1,6 +1,6 @@
 """The realistic loop over many seeds against the paper's experimental bounds.
 
-Usage: python studies/realistic_seeds.py [SCENARIO] [RUNS]
+Usage: python studies/realistic_seeds.py [SCENARIO] [RUNS] [--duration S]
 Runs SCENARIO (default: realistic) with seeds 0..RUNS-1 (default 20) through
 omms.batch and prints, for e1..e6, the worst and median max |e| after the
 first 10 s, with the paper's bounds (Section 5.2: 0.7 mm, 0.8 mm, 2.3 deg,
@@ -15,12 +15,16 @@ import numpy as np
 from omms import scenario as sc
 from omms.batch import run_batch
 
+from common import duration
+
+DURATION = duration(None)   # s per run; None: the whole path
+
 name = sys.argv[1] if len(sys.argv) > 1 else "realistic"
 runs = int(sys.argv[2]) if len(sys.argv) > 2 else 20
 BOUNDS = {"e1": (0.7, 1e3, "mm"), "e2": (0.8, 1e3, "mm"), "e3": (2.3, 180 / math.pi, "deg"),
           "e4": (1.3, 1e3, "mm"), "e5": (0.6, 1e3, "mm"), "e6": (1.4, 180 / math.pi, "deg")}
 with tempfile.TemporaryDirectory() as d:
-    rows = run_batch(sc.load(name), runs, d)
+    rows = run_batch(sc.load(name), runs, d, duration=DURATION)
 print(f"scenario {name}, {runs} seeds, max |e| after 10 s")
 print(f"{'error':<6} {'bound':>7} {'worst':>8} {'median':>8} {'best':>8}  unit  holds")
 for e, (bound, scale, unit) in BOUNDS.items():

@@ -1,6 +1,6 @@
 """How the realistic loop's gains were found: the sweeps behind docs/realistic.md.
 
-Usage: python studies/realistic_tuning.py [DURATION]
+Usage: python studies/realistic_tuning.py [DURATION] [--duration S]
 Starts from the paper's gains on the realistic plant (observer on, physical
 motors, slip friction, 24 V; ideal sensors) and raises one group at a time.
 Prints max |e| after 10 s (mm, deg).
@@ -10,8 +10,9 @@ import sys
 import numpy as np
 
 import omms
+from common import duration
 
-DUR = float(sys.argv[1]) if len(sys.argv) > 1 else 60.0
+DUR = duration(None) or (float(sys.argv[1]) if len(sys.argv) > 1 else 60.0)
 PLANT = ["robot.platform.motor_constants=physical", "disturbance.friction=slip",
          "controller.disturbance=observer", "actuators.wheel_voltage_limit=24"]
 STEPS = [
@@ -32,7 +33,7 @@ STEPS = [
 print(f"{'step':<36} {'e1':>7} {'e2':>7} {'e3':>7} {'e4':>7} {'e5':>7} {'e6':>7}  (mm, deg; first {DUR:g} s)")
 for label, sets in STEPS:
     r = omms.simulate(omms.load("paper", PLANT + sets), duration=DUR)
-    late = r.t >= 10
+    late = r.t >= min(10.0, 0.5 * r.t[-1])   # after the transient (a short run: its second half)
     v = [np.abs(r[n][late]).max() * (57.2958 if n in ("e3", "e6") else 1e3)
          for n in ("e1", "e2", "e3", "e4", "e5", "e6")]
     print(f"{label:<36} " + " ".join(f"{x:7.3f}" for x in v) + f"  {r.status}")

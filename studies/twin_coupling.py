@@ -1,6 +1,6 @@
 """Why the paper's loop diverges on the coupled robot, and what makes it run.
 
-Usage: python studies/twin_coupling.py [DURATION_S]
+Usage: python studies/twin_coupling.py [DURATION_S] [--duration S]
 
 Runs the paper scenario (disturbance known, Table 1's motors, no limits) for
 DURATION_S (default 60 s) on:
@@ -23,7 +23,9 @@ import numpy as np
 import omms
 from omms import simulation
 
-duration = float(sys.argv[1]) if len(sys.argv) > 1 else 60.0
+from common import duration as duration_option
+
+duration = duration_option(None) or (float(sys.argv[1]) if len(sys.argv) > 1 else 60.0)
 CASES = [
     ("paper, analytic (Eqs. 12, 18)", "paper", []),
     ("paper on the twin (experiment)", "experiment", []),

@@ -1,6 +1,6 @@
 """The twin's wheel models side by side: what the rollers cost and what the capsule loses.
 
-Usage: python studies/twin_wheel_models.py [DURATION_S]
+Usage: python studies/twin_wheel_models.py [DURATION_S] [--duration S]
 
 For each wheel model (``twin.wheel_model``: six rollers per wheel, or one capsule with
 anisotropic contact friction) and MuJoCo step (``twin.timestep``), prints
@@ -21,15 +21,20 @@ import mujoco
 import numpy as np
 
 import omms
-from omms import platform, simulation
-from omms.loop import COLUMNS
+from omms import simulation
+from omms.kernels.platform import wheel_directions, wheel_matrix
+from omms.kernels.records import COLUMNS
 from omms.twin.model import TwinSpec, build_mjcf
+
+from common import duration as duration_option
 
 VARIANTS = [("rollers", 0.001), ("rollers", 0.002), ("capsule", 0.001), ("capsule", 0.002),
             ("capsule", 0.005)]
 TWISTS = {"straight": (0.05, 0.0, 0.0), "sideways": (0.0, 0.05, 0.0), "rotation": (0.0, 0.0, 0.3)}
 ERRORS = {"e1": 1e3, "e2": 1e3, "e3": 180 / math.pi, "e4": 1e3, "e5": 1e3, "e6": 180 / math.pi}
-duration = float(sys.argv[1]) if len(sys.argv) > 1 else None
+duration = duration_option(None) or (float(sys.argv[1]) if len(sys.argv) > 1 else None)
+# Open loop: settle for 0.3 s, then average over [T_OPEN / 3, T_OPEN] (shorter for a short run).
+T_OPEN = 3.0 if duration is None else min(3.0, max(duration, 0.3))
 
 
 def open_loop(robot, spec):
@@ -41,15 +46,15 @@ def open_loop(robot, spec):
         mujoco.mj_resetDataKeyframe(m, d, 0)
         for _ in range(int(0.3 / spec.timestep)):
             mujoco.mj_step(m, d)
-        z = platform.wheel_matrix(0.0, p.L) @ np.array(twist) / p.r
+        z = np.array(wheel_matrix(*wheel_directions(0.0), p.L)).reshape(3, 3) @ np.array(twist) / p.r
         d.ctrl[:3] = p.beta_eff * p.r * z / p.alpha_eff   # Eq. 11 with no net rim force
         seen = []
         t0 = time.perf_counter()
-        for i in range(int(3.0 / spec.timestep)):
+        for i in range(int(T_OPEN / spec.timestep)):
             mujoco.mj_step(m, d)
-            if i * spec.timestep >= 1.0:
+            if i * spec.timestep >= T_OPEN / 3:
                 seen.append((d.qvel[0], d.qvel[1], d.qvel[5], d.qpos[2]))
-        cost.append((time.perf_counter() - t0) / (3.0 / spec.timestep))
+        cost.append((time.perf_counter() - t0) / (T_OPEN / spec.timestep))
         s = np.array(seen)
         rows[name] = (s[:, :3].mean(axis=0), s[:, :3].std(axis=0), np.ptp(s[:, 3]))
     return rows, min(cost)
@@ -95,7 +100,7 @@ for wm, h in VARIANTS:
     cells = []
     for e, f in ERRORS.items():
         c = COLUMNS.index(e)
-        sel = r.data[:n, 0] > 10.0
+        sel = r.data[:n, 0] > min(10.0, 0.5 * r.data[n - 1, 0])   # a short run: its second half
         own = np.abs(r.data[:n][sel, c]).max() * f
         vs_sim = np.abs(r.data[:n][sel, c] - sim.data[:n][sel, c]).max() * f
         vs_base = np.abs(r.data[:n][sel, c] - base[:n][sel, c]).max() * f
