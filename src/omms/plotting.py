@@ -1,5 +1,8 @@
 """Figures of a run: the paper's Section 5.1 plots (Figs. 10-29) as PNG files.
 
+(Over 400 lines: the table of the eighteen time figures and the helpers they share with
+the top views and the comparison overlays; the redrawing of the figures, issue 12, splits it.)
+
 :func:`make_figures` writes one PNG per paper figure into a folder.  Time-series
 figures are driven by the table :data:`TIME_FIGURES`; the two top views
 (Figs. 28-29) are drawn by :func:`_motion_figure`.

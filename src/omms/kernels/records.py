@@ -1,5 +1,8 @@
 """The records that kernels take and return: typed, immutable, named.
 
+(Over 400 lines on purpose: every record of the hot path in one place, each field with
+its unit; declarations only, no logic.)
+
 Each record is a ``typing.NamedTuple``. Numba passes them by value and reads
 their fields by name, so the hot path has no index constants. A record's
 vector fields are tuples of floats (3-vectors, or a row-major 9-tuple for a
