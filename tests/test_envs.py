@@ -57,8 +57,8 @@ def test_the_paper_law_as_an_agent_follows_the_path_and_truncates_at_the_end():
     # Every column but the paper's log, which an agent does not write (NaN).
     from omms.kernels.records import COLUMNS, PaperLog
     cols = [i for i, c in enumerate(COLUMNS) if c not in PaperLog._fields]
-    np.testing.assert_array_equal(env._out[:300, cols], r.data[:300, cols])
-    assert np.all(np.isnan(np.delete(env._out[:300], cols, axis=1)))
+    np.testing.assert_array_equal(env._out.T[:300, cols], r.data[:300, cols])
+    assert np.all(np.isnan(np.delete(env._out.T[:300], cols, axis=1)))
     assert steps[-1][-1] > 0.1              # the reward at the end, on the path
 
 

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from . import engine
 
 __all__ = ["TRANSIENT", "settling_time", "moving_average", "columns", "metrics", "claims",
            "phase_masks"]
@@ -70,29 +71,43 @@ def phase_masks(result) -> dict[str, np.ndarray]:
 
 
 class _Columns:
-    """A run's time series read by column name, each column copied contiguous once.
+    """A run's time series read by column name, with each column's statistics computed once.
 
-    The time series is stored row by row; the metrics read each column several
-    times, and reading a column in place touches one cache line per sample.
+    Metrics and claims read the same columns several times; :meth:`stats` reads a column in
+    one pass (omms.kernels.stats.summary, compiled) and keeps the result.
     """
 
     def __init__(self, result):
         self._result = result
         self._cols = {}
+        self._stats = {}
         self.scenario = result.scenario
         self.completed = result.completed
         self.t = np.ascontiguousarray(result.t)
         # The samples are in time order: "after the transient" is a tail.
         self.after = int(np.searchsorted(self.t, TRANSIENT, side="left"))
+        self.peak_end = int(np.searchsorted(self.t, PEAK_WINDOW, side="right"))
 
     def __getitem__(self, name: str) -> np.ndarray:
         if name not in self._cols:
             self._cols[name] = np.ascontiguousarray(self._result[name])
         return self._cols[name]
 
+    def stats(self, name: str):
+        """``(max |x|, max |x| after the transient, its RMS, settling time in s)`` of a column."""
+        if name not in self._stats:
+            m, m_after, rms, k = _kernels().stats.summary(self[name], self.after, self.peak_end,
+                                                          SETTLE_FRACTION)
+            self._stats[name] = (m, m_after, rms, float(self.t[k]) if k >= 0 else 0.0)
+        return self._stats[name]
 
-def _after(result: _Columns, name):
-    return result[name][result.after:]
+    def average_maxabs(self, name: str, n: int) -> float:
+        """max |centred moving average over n samples| after the transient (:func:`moving_average`)."""
+        return _kernels().stats.moving_average_maxabs(self[name], max(1, int(n)), self.after)
+
+
+def _kernels():
+    return engine.get("compiled")
 
 
 def _maxabs(x) -> float:
@@ -101,10 +116,6 @@ def _maxabs(x) -> float:
 
 def _mean(x) -> float:
     return float(np.mean(x)) if x.size else float("nan")
-
-
-def _rms(x) -> float:
-    return float(np.sqrt(np.mean(np.square(x)))) if x.size else float("nan")
 
 
 def columns(result) -> "_Columns":
@@ -117,16 +128,13 @@ def metrics(result) -> dict:
 
     ``result`` is a SimulationResult or its :func:`columns`."""
     result = columns(result)
-    t = result.t
     out = {}
     for name in ("e1", "e2", "e3", "e4", "e5", "e6", "ev1", "ev2", "ev3", "Sv1", "Sv2", "Sv3",
                  "S4", "S5", "S6", "mu1", "mu2", "mu3", "eta1", "eta2", "eta3",
                  "tau1", "tau2", "tau3", "u1", "u2", "u3", "fd1", "fd2", "fd3"):
-        x = result[name]
-        out[name] = {"max_after_transient": _maxabs(_after(result, name)),
-                     "rms_after_transient": _rms(_after(result, name)),
-                     "max": _maxabs(x),
-                     "settling_time_s": settling_time(t, x)}
+        m, m_after, rms, settle = result.stats(name)
+        out[name] = {"max_after_transient": m_after, "rms_after_transient": rms, "max": m,
+                     "settling_time_s": settle}
     out["min_abs_detJ_m2"] = float(np.min(np.abs(result["detJ"])))
     return out
 
@@ -155,54 +163,51 @@ def claims(result) -> list[dict]:
     t = result.t
     T = result.scenario.sim.dt_control
     nav = int(round(AVERAGE_WINDOW / T))
-    late = t >= TRANSIENT
     cl = []
     full = result.completed and t[-1] >= result.scenario.path_model.duration - T
 
-    def rng(name):
-        return _maxabs(result[name])
     for i, (paper, unit) in enumerate(((8.0, "N"), (8.0, "N"), (2.16, "N m")), start=1):
-        m = rng(f"fd{i}")
+        m = result.stats(f"fd{i}")[0]
         cl.append(_claim(f"fd{i}_range", f"Figs. 10-12: f_{i}d changes within +-{paper} {unit}",
                          paper, _round(m), unit, 0.9 * paper <= m <= 1.01 * paper,
                          "max |f_d| over the run within [0.90, 1.01] x the paper's bound"))
-    m = max(_maxabs(_after(result, f"tau{i}")) for i in (1, 2, 3))
+    m = max(result.stats(f"tau{i}")[1] for i in (1, 2, 3))
     cl.append(_claim("tau_range", "Fig. 13: tau_M converges to constant values within +-2 N m",
                      2.0, _round(m), "N m", m <= 2.0, "max |tau_M| after the transient <= 2"))
-    m = max(_maxabs(_after(result, f"mu{i}")) for i in (1, 2, 3))
+    m = max(result.stats(f"mu{i}")[1] for i in (1, 2, 3))
     cl.append(_claim("mu_range", "Fig. 14: mu converges to constant values within +-0.01 rad/s^2",
                      0.01, _round(m), "rad/s^2", m <= 0.01, "max |mu| after the transient <= 0.01"))
-    m = max(_maxabs(moving_average(result[f"u{i}"], nav)[late]) for i in (1, 2, 3))
-    raw = max(_maxabs(_after(result, f"u{i}")) for i in (1, 2, 3))
+    m = max(result.average_maxabs(f"u{i}", nav) for i in (1, 2, 3))
+    raw = max(result.stats(f"u{i}")[1] for i in (1, 2, 3))
     cl.append(_claim("u_average_range", "Fig. 15: the average of u converges within +-24 V",
                      24.0, _round(m), "V", m <= 24.0,
                      f"1 s moving average after the transient; the raw max |u| is {raw:.1f} V"))
-    m = max(_maxabs(moving_average(result[f"eta{i}"], nav)[late]) for i in (1, 2, 3))
+    m = max(result.average_maxabs(f"eta{i}", nav) for i in (1, 2, 3))
     cl.append(_claim("eta_average_range", "Fig. 16: the average of eta converges within "
                      "+-0.2 m/s^2", 0.2, _round(m), "m/s^2", m <= 0.2,
                      "1 s moving average after the transient"))
     def residual(names, scale, unit):
-        vals = ", ".join(f"{n} {scale * _maxabs(_after(result, n)):.3g}" for n in names)
+        vals = ", ".join(f"{n} {scale * result.stats(n)[1]:.3g}" for n in names)
         return f"; max after {TRANSIENT:g} s ({unit}): {vals}"
     settle = "settling time into 5 % of the early peak (the run's end if never), <= "
-    ts_eo = max(settling_time(t, result[n]) for n in ("e1", "e2", "e3"))
+    ts_eo = max(result.stats(n)[3] for n in ("e1", "e2", "e3"))
     cl.append(_claim("eo_settling", "Figs. 17-18: e1, e2, e3 converge to zero after about 4 s",
                      4.0, _round(ts_eo), "s", ts_eo <= 6.0, settle + "6 s"
                      + residual(("e1", "e2"), 1e3, "mm") + residual(("e3",), 180 / math.pi, "deg")))
     names = ("Sv1", "Sv2", "Sv3")
-    ts = max(settling_time(t, result[n]) for n in names)
+    ts = max(result.stats(n)[3] for n in names)
     cl.append(_claim("Sv_settling", "Fig. 19: S_v approaches zero from 4 s", 4.0, _round(ts),
                      "s", ts <= 6.0, settle + "6 s" + residual(names, 1.0, "rad/s")))
     names = ("ev1", "ev2", "ev3")
-    ts = max(settling_time(t, result[n]) for n in names)
+    ts = max(result.stats(n)[3] for n in names)
     cl.append(_claim("ev_settling", "Figs. 20-21: e_v goes to zero from 4 s and stays there",
                      4.0, _round(ts), "s", ts <= 6.0, settle + "6 s" + residual(names, 1.0, "rad/s")))
     names = ("S4", "S5", "S6")
-    ts = max(settling_time(t, result[n]) for n in names)
+    ts = max(result.stats(n)[3] for n in names)
     cl.append(_claim("S_settling", "Fig. 22: S approaches zero very quickly from 0.2 s", 0.2,
                      _round(ts), "s", ts <= 0.5,
                      settle + "0.5 s" + residual(names, 1.0, "m/s, m/s, rad/s")))
-    ts_e = max(settling_time(t, result[n]) for n in ("e4", "e5", "e6"))
+    ts_e = max(result.stats(n)[3] for n in ("e4", "e5", "e6"))
     cl.append(_claim("e_slower_than_eo", "Figs. 23-24: e4, e5, e6 converge to zero, more slowly "
                      "than e1, e2, e3", _round(ts_eo), _round(ts_e), "s",
                      ts_e > ts_eo and ts_e < t[-1] - TRANSIENT,

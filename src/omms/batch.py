@@ -49,7 +49,7 @@ import tomli_w
 import tomllib
 
 from .config import ConfigError
-from .scenario import Scenario, apply_overrides, dumps, loads
+from .scenario import Scenario, apply_overrides, dumps
 
 __all__ = ["VarySpec", "parse_vary", "expand", "run_one", "run_batch", "read_table"]
 
@@ -164,7 +164,7 @@ def expand(base: Scenario, n_runs: int, vary: Iterable[str] = ()) -> list[tuple[
     runs = []
     for i in range(n_runs):
         drawn = {}
-        overrides = [f"seed={base.seed + i}"]
+        overrides = []
         combo = dict(zip((s.column for s in fixed), product[i % len(product)]))
         for j, s in enumerate(specs):
             if s.kind in _FIXED:
@@ -174,7 +174,9 @@ def expand(base: Scenario, n_runs: int, vary: Iterable[str] = ()) -> list[tuple[
             value = value.item() if isinstance(value, np.generic) else value
             drawn[s.column] = value
             overrides.append(_override(base, s, value))
-        runs.append((i, apply_overrides(base, overrides), drawn))
+        run = apply_overrides(base, overrides) if overrides else base
+        # The seed is a validated integer's sum: no need to validate the whole scenario again.
+        runs.append((i, dataclasses.replace(run, seed=base.seed + i), drawn))
     return runs
 
 
@@ -189,11 +191,10 @@ def _flat_metrics(m: dict) -> dict:
     return out
 
 
-def run_one(scenario_toml: str, run_id: int, drawn: dict, duration: float | None = None) -> dict:
-    """Simulate one run (given as TOML text, so that it travels to any worker) -> table row."""
+def run_one(scen: Scenario, run_id: int, drawn: dict, duration: float | None = None) -> dict:
+    """Simulate one run (the Scenario travels to a worker pickled) -> its table row."""
     from .analysis import claims, columns, metrics
     from .simulation import simulate
-    scen = loads(scenario_toml)
     t0 = time.perf_counter()
     res = simulate(scen, duration=duration)
     row = {"run": run_id, "seed": scen.seed, **drawn, "status": res.status,
@@ -281,7 +282,7 @@ def run_batch(base: Scenario, n_runs: int, out_dir: str, vary: Iterable[str] = (
         progress(count, total)
     fields = list(done[0].keys()) if done else None
     rows = list(done)
-    jobs = [(dumps(s), i, d, duration) for i, s, d in todo]
+    jobs = [(s, i, d, duration) for i, s, d in todo]
     with open(table, "a", newline="") as fh:
         writer = None
         if fields is not None:

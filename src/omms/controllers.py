@@ -113,7 +113,7 @@ class ControllerSpec:
     with ``g = 1 - exp(-bandwidth T)``.
 
     ``coupling = "model"`` adds to the controller's model what Eqs. 12 and 18
-    leave out (omms.coupling): the ISMC supplies the torques that the platform's
+    leave out (omms.kernels.coupling): the ISMC supplies the torques that the platform's
     commanded motion puts on the arm, and the DSMC the force and moment with which
     the arm, moving as commanded, pushes on the platform (joint 1's motor reacts
     with ``-tau1`` on its yaw). The observer then estimates only what remains.

@@ -139,7 +139,7 @@ class OMMSEnv(gymnasium.Env if gymnasium is not None else object):
         self._plant = self._backend.open(s, x)
         self._x = x if self._plant is None else self._plant.state()
         self._run_chunk = engine.loop(s.engine, plant=self._plant is not None, law=True)
-        self._out = np.full((self._n + 1, len(COLUMNS)), np.nan)
+        self._out = np.full((len(COLUMNS), self._n + 1), np.nan)
         self._k = 0
         self._status = "running"
         y, ref = self._observe()
@@ -160,7 +160,7 @@ class OMMSEnv(gymnasium.Env if gymnasium is not None else object):
         info = {"t": self._k * self._run.T}
         if code != Status.RUNNING:
             # The loop stopped at tick k (non-finite command, singular Jacobian, diverged).
-            self._status = status_message(code, self._out[k])
+            self._status = status_message(code, self._out[:, k])
             nan6 = (math.nan,) * 6
             info.update(e_meas=nan6, e_true=nan6, status=self._status)
             return np.zeros(21), 0.0, True, False, info

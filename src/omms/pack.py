@@ -13,6 +13,7 @@ that switching sensors on does not change the disturbance draws.
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -173,6 +174,15 @@ def initial_loop_state(sensors: SensorState) -> LoopState:
     return LoopState(law, sensors, servo, zero, Applied(_ZERO3, _ZERO3, (0.0,) * 6))
 
 
+@functools.lru_cache(maxsize=8)
+def _reference_table(path, n: int, T: float) -> np.ndarray:
+    """The reference at samples ``0 .. n`` (``(n + 1, 9)``, read-only): a batch's runs share it."""
+    from .path import Path
+    ref = Path(path).reference(np.arange(n + 1) * T)
+    ref.flags.writeable = False
+    return ref
+
+
 def run_records(scenario, n: int, friction: bool = True):
     """``(Run, State, LoopState)`` of ``scenario`` over samples ``0 .. n``.
 
@@ -181,7 +191,7 @@ def run_records(scenario, n: int, friction: bool = True):
     """
     T = float(scenario.sim.dt_control)
     tk = np.arange(n + 1) * T
-    ref = scenario.path_model.reference(tk)
+    ref = _reference_table(scenario.path, int(n), T)
     rng = np.random.default_rng(scenario.seed)
     samples = draw_friction_samples(scenario.disturbance, n + 1, rng, T)
     if not friction:

@@ -98,7 +98,7 @@ class RobotParams:
     platform: PlatformParams = PlatformParams()
     arm: ArmParams = ArmParams()
     coupled: bool = param(False, "", "the analytic plant with the arm-platform coupling "
-                          "(omms.coupling); the paper's Eqs. 12 and 18 leave it out")
+                          "(omms.kernels.coupling); the paper's Eqs. 12 and 18 leave it out")
 
     @property
     def posture_offset_D(self) -> float:

@@ -12,7 +12,7 @@ which are the paper's Section 5.1 values; units in the key name or below)::
 
     [robot]
     coupled = false                # analytic plant: arm and platform act on each other
-                                   # (omms.coupling); the paper's Eqs. 12, 18 do not
+                                   # (omms.kernels.coupling); the paper's Eqs. 12, 18 do not
     [robot.platform]               # true plant, Table 1 (omms.params.PlatformParams)
     m = 9.5                        # kg
     I = 0.19                       # kg m^2

@@ -43,7 +43,8 @@ class SimulationResult:
     scenario : Scenario
         The resolved scenario that produced it.
     data : (n, len(COLUMNS)) float array
-        One row per control step; see :data:`COLUMNS`.
+        One row per control step; see :data:`COLUMNS`. Stored column by column
+        (Fortran order), so that ``result["e1"]`` is contiguous.
     status : str
         ``"completed"`` or the reason the run stopped early.
     wall_time : float
@@ -139,7 +140,8 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     if plant is not None:
         x = plant.state()
     run_chunk = engine.loop(scenario.engine, plant=plant is not None, law=slot is not None)
-    out = np.full((n + 1, len(COLUMNS)), np.nan)
+    # One row per column: each signal contiguous; data is its transpose (a view).
+    out = np.full((len(COLUMNS), n + 1), np.nan)
     chunks = PROGRESS_CHUNKS if progress is not None else 1
     bounds = np.linspace(0, n + 1, chunks + 1).astype(np.int64)
     code, last = Status.RUNNING, 0
@@ -152,5 +154,6 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
                 progress(min(1.0, k1 / (n + 1)))
             if code != Status.RUNNING:
                 break
-    return SimulationResult(scenario, out[:last + 1], status_message(code, out[last]),
+    data = out[:, :last + 1].T
+    return SimulationResult(scenario, data, status_message(code, data[last]),
                             time.perf_counter() - wall0)

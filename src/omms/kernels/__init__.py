@@ -4,7 +4,7 @@ A *kernel* is a pure function marked with :func:`kernel`. :mod:`omms.engine`
 runs the kernels either as plain Python (the readable ``reference`` engine) or
 compiled with numba (``compiled``), from this one source. Kernels import only
 ``math``, ``numpy`` and each other; specs, scenario loading and the packing of a
-scenario into records (:mod:`omms.setup`) stand above this package and are never
+scenario into records (:mod:`omms.pack`) stand above this package and are never
 imported here, so editing a default never recompiles a kernel.
 
 Records (:mod:`omms.kernels.records`) are ``typing.NamedTuple`` classes: numba
@@ -31,6 +31,7 @@ actuators          limits and the one-sample delay
 laws/              KC (Eq. 21), ISMC, DSMC, the observer, the baselines
 tick               one control tick: measure, law, slaves, actuators, log
 loop               the sampled-data loop and the analytic plant between ticks
+stats              one-pass statistics of a time-series column (omms.analysis)
 =================  ==========================================================
 """
 from __future__ import annotations
@@ -41,7 +42,7 @@ __all__ = ["kernel", "MODULES", "is_kernel", "inlined"]
 MODULES = ("records", "linalg3", "platform", "arm", "coupling", "endeffector", "plant", "adc",
            "estimation", "touch", "sensing", "actuators", "slaves", "laws.sliding",
            "laws.kinematic", "laws.ismc", "laws.dsmc", "laws.observer", "laws.paper",
-           "laws.baselines", "laws.dispatch", "tick", "loop")
+           "laws.baselines", "laws.dispatch", "tick", "loop", "stats")
 
 
 def kernel(fn=None, *, inline: bool = False):

@@ -76,7 +76,7 @@ def step(k: int, x, st, run, out, plant, law):
 
 @kernel
 def run_chunk(k0: int, k1: int, x, st, run, out, plant, law):
-    """Control steps ``k0 <= k < k1`` of a run: rows ``out[k0:k1]`` written.
+    """Control steps ``k0 <= k < k1`` of a run: samples ``out[:, k0:k1]`` written.
 
     Parameters
     ----------
@@ -86,8 +86,8 @@ def run_chunk(k0: int, k1: int, x, st, run, out, plant, law):
         The plant state at ``t_k0``.
     st : LoopState
     run : Run
-    out : (run.n + 1, len(COLUMNS)) array
-        The time series.
+    out : (len(COLUMNS), run.n + 1) array
+        The time series, one row per column (omms.kernels.records.COLUMNS).
     plant, law
         Slots for a plant object and a user's law (omms.engine); 0 for the analytic
         plant and a built-in law.
@@ -96,7 +96,7 @@ def run_chunk(k0: int, k1: int, x, st, run, out, plant, law):
     -------
     (State, LoopState, Status, int)
         The state after the last step, the loop's state, the run's status and the
-        last row written.
+        last sample written.
     """
     for k in range(k0, k1):
         x, st, code = step(k, x, st, run, out, plant, law)

@@ -6,7 +6,7 @@ its unit; declarations only, no logic.)
 Each record is a ``typing.NamedTuple``. Numba passes them by value and reads
 their fields by name, so the hot path has no index constants. A record's
 vector fields are tuples of floats (3-vectors, or a row-major 9-tuple for a
-3x3 matrix); options are integer enums. :mod:`omms.setup` builds the records
+3x3 matrix); options are integer enums. :mod:`omms.pack` builds the records
 of a run from its scenario, with every number a float where a float is
 declared (numba would otherwise compile a second version for ints).
 
@@ -158,7 +158,7 @@ class Robot(NamedTuple):
     m3: float
     g: float          # m/s^2 (only the printed appendix uses it)
     printed: bool     # arm dynamics exactly as printed in the appendix
-    coupled: bool     # the arm and the platform act on each other (omms.coupling)
+    coupled: bool     # the arm and the platform act on each other (omms.kernels.coupling)
 
 
 class Disturbance(NamedTuple):
@@ -272,7 +272,7 @@ class Options(NamedTuple):
     phi_dot_E: int      # PhiDotE
     switching: int      # Switching
     anti_windup: bool
-    coupling: bool      # the coupling terms in the model (omms.coupling)
+    coupling: bool      # the coupling terms in the model (omms.kernels.coupling)
 
 
 class Controller(NamedTuple):

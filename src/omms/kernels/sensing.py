@@ -5,7 +5,7 @@ hardware sensors the measurement is built as the robot of Section 4 could:
 
 * joint angles: the joint encoders (omms.kernels.adc; 500 lines x4 x 144:1),
   counted from power-up, plus an absolute offset from the potentiometers,
-  averaged at power-up (omms.setup);
+  averaged at power-up (omms.pack);
 * joint rates: the rate estimator (omms.kernels.estimation) on those angles;
 * platform velocity: the wheel encoders through the rate estimator and Eq. 7,
   rotated into W with the estimated heading;

@@ -83,18 +83,21 @@ def actuate(x, y, cmd, setpoints, st, sv):
 
 
 @kernel
-def _put(row, i: int, rec) -> int:
-    """Write the float fields of ``rec`` into ``row`` from index ``i``; the next index."""
+def _put(out, k: int, i: int, rec) -> int:
+    """Write the float fields of ``rec`` into sample ``k`` of ``out`` from column ``i``; the next."""
     for v in rec:
-        row[i] = v
+        out[i, k] = v
         i += 1
     return i
 
 
 @kernel(inline=True)
-def write_row(row, t: float, x, ref, kin, cmd, nsat: int, fd, taud, log, rb, p_P,
+def write_row(out, k: int, t: float, x, ref, kin, cmd, nsat: int, fd, taud, log, rb, p_P,
               exact: bool) -> None:
-    """One row of the time series (omms.kernels.records.COLUMNS) for the tick at ``t`` (s).
+    """Sample ``k`` of the time series ``out`` for the tick at ``t`` (s).
+
+    ``out`` is stored column by column, ``(len(COLUMNS), samples)``
+    (omms.kernels.records.COLUMNS), so that each signal is contiguous for the analyses.
 
     ``kin`` are the measured kinematics; the true ones are computed from ``x`` with the
     true robot ``rb`` and target point ``p_P``, unless the measurement is ``exact``
@@ -108,15 +111,15 @@ def write_row(row, t: float, x, ref, kin, cmd, nsat: int, fd, taud, log, rb, p_P
     S, C = wheel_directions(x.Phi_C)
     w = wheel_speeds(S, C, (x.dX_C, x.dY_C, x.dPhi_C), rb.L, rb.r)
     qE, eo, e, VE = true.q_WE, true.e_o, true.e, true.V_WE
-    i = _put(row, 0, TruthRow(t, ref.q_R[0], ref.q_R[1], ref.q_R[2], qE[0], qE[1], qE[2],
+    i = _put(out, k, 0, TruthRow(t, ref.q_R[0], ref.q_R[1], ref.q_R[2], qE[0], qE[1], qE[2],
                               x.X_C, x.Y_C, x.Phi_C, x.theta1, x.theta2, x.theta3, x.dX_C,
                               x.dY_C, x.dPhi_C, x.dtheta1, x.dtheta2, x.dtheta3, eo[0], eo[1],
                               eo[2], e[0], e[1], e[2], math.hypot(VE[0], VE[1]), w[0], w[1],
                               w[2], fd[0], fd[1], fd[2], taud[0], taud[1], taud[2]))
-    i = _put(row, i, ActuationRow(cmd.u[0], cmd.u[1], cmd.u[2], cmd.tau[0], cmd.tau[1],
+    i = _put(out, k, i, ActuationRow(cmd.u[0], cmd.u[1], cmd.u[2], cmd.tau[0], cmd.tau[1],
                                   cmd.tau[2], float(nsat)))
-    i = _put(row, i, log)
-    _put(row, i, MeasuredRow(kin.e_o[0], kin.e_o[1], kin.e_o[2], kin.e[0], kin.e[1], kin.e[2],
+    i = _put(out, k, i, log)
+    _put(out, k, i, MeasuredRow(kin.e_o[0], kin.e_o[1], kin.e_o[2], kin.e[0], kin.e[1], kin.e[2],
                              kin.detJ))
 
 
@@ -138,7 +141,7 @@ def status(k: int, n: int, detJ: float, cmd) -> int:
 
 @kernel(inline=True)
 def tick(k: int, x, st, run, out, law):
-    """Control tick ``k``: the row ``out[k]`` written; ``(LoopState, command, Status)``.
+    """Control tick ``k``: sample ``out[:, k]`` written; ``(LoopState, command, Status)``.
 
     ``x`` is the true State, ``st`` the LoopState, ``run`` the Run, ``law`` the slot
     of a user's law (ignored by the built-ins).
@@ -151,7 +154,7 @@ def tick(k: int, x, st, run, out, law):
     kin = kinematics(y.q_WC, y.dq_WC, y.theta, y.dtheta, ref.q_R, m.L1, m.L2, m.L3, ctl.p_P)
     cmd, sp, law_state, log = control(law, t, y, ref, kin, st.law, ctl)
     cmd, servo, held, applied, nsat = actuate(x, y, cmd, sp, st, run.servo)
-    write_row(out[k], t, x, ref, kin, cmd, nsat, fd, taud, log, run.plant.robot, run.p_P,
+    write_row(out, k, t, x, ref, kin, cmd, nsat, fd, taud, log, run.plant.robot, run.p_P,
               run.exact)
     return (LoopState(law_state, ss, servo, held, applied), cmd,
             status(k, run.n, kin.detJ, cmd))

@@ -15,12 +15,12 @@ touch          :class:`TouchSensorSpec`: the touch sensor and its rail
 =============  ============================================================
 
 ``sensors.mode = "ideal"`` (the paper's simulation) gives exact values.
-``"hardware"`` builds ``y`` the way the robot of Section 4 could:
+``"hardware"`` builds the measurement the way the robot of Section 4 could:
 
-* joint angles: the joint encoders (omms.joint_sensors; 500 lines x4 x 144:1),
+* joint angles: the joint encoders (omms.kernels.adc; 500 lines x4 x 144:1),
   counted from power-up, plus an absolute offset from the potentiometers
   (10-bit ADC), averaged over ``pot_startup_samples`` readings at rest;
-* joint rates: the rate estimator (omms.velocity_estimation) on those angles;
+* joint rates: the rate estimator (omms.kernels.estimation) on those angles;
 * platform velocity: the wheel encoders (500 x4 x 71:1) through the rate
   estimator and Eq. 7, rotated into W with the estimated heading;
 * platform posture: odometry (dead reckoning from the wheel encoders) from
@@ -28,11 +28,11 @@ touch          :class:`TouchSensorSpec`: the touch sensor and its rail
 
 With ``sensors.tracking = "odometry"`` the tracking error is computed from the
 odometry pose and the arm's forward kinematics. ``"touch"`` adds the touch
-sensor of Fig. 6 (omms.touch_sensor), read from the true robot against the
+sensor of Fig. 6 (omms.kernels.touch), read from the true robot against the
 rail: Eq. 47 (compensated for the rail's curvature) gives the errors relative
 to the rail point under the sensor's pivot, whose arc length is estimated from
 the odometric pose; the pose of E they imply, with the measured joint angles,
-replaces the odometric platform pose in ``y`` and in the odometry (its
+replaces the odometric platform pose in the measurement and in the odometry (its
 cross-track and heading drift; the along-track position stays odometric, as
 the rail cannot show it; docs/sensors.md).
 Random draws (encoder phases, potentiometer noise) come from their own

@@ -105,7 +105,7 @@ def lowpass_response(omega: float, T: float, a: float) -> complex:
 def alpha_beta_response(omega: float, T: float, alpha: float, beta: float) -> complex:
     """Velocity estimate / true rate of the alpha-beta tracker in steady state.
 
-    From the z-transform of :func:`alpha_beta_update` with ``q = e^{-j w T}``:
+    From the z-transform of the alpha-beta step (omms.kernels.estimation) with ``q = e^{-j w T}``:
     ``[1 - (1-alpha) q, -(1-alpha) T q; beta q / T, 1 - q + beta q] [X; V] = [alpha; beta/T] Z``.
     """
     q = cmath.exp(-1j * omega * T)
