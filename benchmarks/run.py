@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/run.py [--quick] [--json benchmarks/results.json]
+    python benchmarks/run.py [--quick] [--baseline REV] [--json benchmarks/results.json]
 
 Prints a table and writes JSON with, per engine: the wall time of the paper
 scenario after warm-up, control steps per second, real-time factor, and the
@@ -10,8 +10,12 @@ compiled/reference ratio; the compiled engine's first-call time with a cold
 and a warm cache (fresh processes); batch throughput (full paper runs per
 minute on all cores); peak memory of one run; and an estimate of the floor
 (floating-point operations per control step against this machine's measured
-scalar speed).  ``--quick`` shortens the reference measurement to a 20 s run
-(the ratio is per control step either way).
+scalar speed); a Python law (examples/pd_law.py, and the paper's law through the
+law contract) over the whole path; what a batch row costs besides its run; the MuJoCo
+twin's real-time factors. ``--quick`` shortens the reference measurement to a 20 s run
+(the ratio is per control step either way). ``--baseline REV`` also times the paper run
+of git revision REV, in fresh processes alternating with this checkout's (the machine's
+speed drifts; alternating cancels it), and reports the ratio.
 """
 from __future__ import annotations
 
@@ -56,6 +60,75 @@ def first_call(cache_dir: str | None) -> float:
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                          check=True)
     return float(out.stdout.strip().splitlines()[-1])
+
+
+def python_law(duration: float | None) -> dict:
+    """Wall time (s) of the paper path with a Python law: examples/pd_law.py and PaperLaw."""
+    from omms import laws
+    root = os.path.dirname(HERE)
+    out = {}
+    s = sc.load("paper", [f"controller.law={os.path.join(root, 'examples', 'pd_law.py')}:PDLaw"])
+    for key, scen, law in (("pd_law.py:PDLaw", s, None),
+                           ("omms.laws.PaperLaw", sc.load("paper"), laws.PaperLaw())):
+        omms.simulate(scen, duration=1.0, law=law)      # warm-up (compiles the Python path)
+        t0 = time.perf_counter()
+        r = omms.simulate(scen, duration=duration, law=law)
+        out[key] = {"wall_s": time.perf_counter() - t0, "sim_s": float(r.t[-1]),
+                    "status": r.status}
+    return out
+
+
+def row_overhead(repeat: int = 9) -> dict:
+    """Median ms of a batch row (omms.batch.run_one) and of its run alone, same process."""
+    from omms.batch import run_one
+    s = sc.load("paper")
+    run_one(s, 0, {})
+    rows, runs = [], []
+    for i in range(repeat):
+        t0 = time.perf_counter()
+        run_one(s, i, {})
+        rows.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        omms.simulate(s)
+        runs.append(time.perf_counter() - t0)
+    row, run = statistics.median(rows), statistics.median(runs)
+    return {"row_ms": 1e3 * row, "run_ms": 1e3 * run, "overhead_ms": 1e3 * (row - run)}
+
+
+_AB_CODE = ("import omms, time, statistics; s = omms.load('paper'); "
+            "omms.simulate(s, duration=1.0); ts = []\n"
+            "for i in range(9):\n"
+            "    t0 = time.perf_counter(); omms.simulate(s); ts.append(time.perf_counter() - t0)\n"
+            "print(statistics.median(ts))")
+
+
+def baseline(rev: str, rounds: int = 4) -> dict:
+    """The paper run of git revision ``rev`` against this checkout's, alternating processes."""
+    root = os.path.dirname(HERE)
+    with tempfile.TemporaryDirectory() as d:
+        wt = os.path.join(d, "baseline")
+        subprocess.run(["git", "-C", root, "worktree", "add", "--detach", wt, rev], check=True,
+                       capture_output=True)
+        try:
+            envs = {"baseline": dict(os.environ, PYTHONPATH=os.path.join(wt, "src"),
+                                     OMMS_CACHE_DIR=os.path.join(d, "cache")),
+                    "this": dict(os.environ, PYTHONPATH=os.path.join(root, "src"))}
+            times = {k: [] for k in envs}
+            for key, env in envs.items():        # compile both first
+                subprocess.run([sys.executable, "-c", "import omms; omms.simulate("
+                                "omms.load('paper'), duration=0.1)"], env=env, check=True,
+                               capture_output=True)
+            for _ in range(rounds):
+                for key, env in envs.items():
+                    out = subprocess.run([sys.executable, "-c", _AB_CODE], env=env, check=True,
+                                         capture_output=True, text=True, cwd=d)
+                    times[key].append(float(out.stdout.strip().splitlines()[-1]))
+        finally:
+            subprocess.run(["git", "-C", root, "worktree", "remove", "--force", wt],
+                           capture_output=True)
+    b, t = statistics.median(times["baseline"]), statistics.median(times["this"])
+    return {"rev": rev, "baseline_ms": 1e3 * b, "this_ms": 1e3 * t, "ratio_this_over_baseline":
+            t / b, "rounds_ms": {k: [1e3 * v for v in vs] for k, vs in times.items()}}
 
 
 def peak_memory_mb() -> float:
@@ -134,6 +207,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="shorter reference measurement")
     ap.add_argument("--json", default=os.path.join(HERE, "results.json"))
+    ap.add_argument("--baseline", metavar="REV", help="also time git revision REV's paper run")
     args = ap.parse_args()
 
     results = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
@@ -161,7 +235,11 @@ def main() -> None:
     fps = flops_per_step(sc.load("paper").sim.substeps)
     results["floor"] = {"flops_per_step_estimate": fps, "machine_scalar_flops": flops,
                         "paper_run_floor_s": fps * n_cmp / flops}
+    results["python_law"] = python_law(None)
+    results["batch_row"] = row_overhead()
     results["mujoco_twin"] = twin_rtf(None)
+    if args.baseline:
+        results["baseline"] = baseline(args.baseline)
 
     rows = [
         ("paper run, reference engine", f"{results['reference']['paper_run_s_estimated']:.2f} s"
@@ -182,6 +260,16 @@ def main() -> None:
         ("floor: measured scalar speed", f"{flops / 1e9:.2f} Gflop/s"),
         ("floor: paper run at that speed", f"{results['floor']['paper_run_floor_s'] * 1e3:.1f} ms"),
     ]
+    for key, pl in results["python_law"].items():
+        rows.append((f"Python law, whole paper path: {key}", f"{pl['wall_s']:.1f} s ({pl['status']})"))
+    br = results["batch_row"]
+    rows.append(("batch row (run_one) / its run alone / overhead, same process",
+                 f"{br['row_ms']:.1f} / {br['run_ms']:.1f} / {br['overhead_ms']:.1f} ms"))
+    if "baseline" in results:
+        b = results["baseline"]
+        rows.append((f"paper run, this checkout / {b['rev']} (alternating processes)",
+                     f"{b['this_ms']:.1f} / {b['baseline_ms']:.1f} ms, ratio "
+                     f"{b['ratio_this_over_baseline']:.3f}"))
     for key, tw in results["mujoco_twin"].items():
         rows.append((f"twin real-time factor, {key}", f"{tw['real_time_factor']:.0f}"
                      f" ({tw['sim_s']:.0f} s in {tw['wall_s']:.1f} s, {tw['status']})"))

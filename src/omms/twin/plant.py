@@ -20,6 +20,7 @@ import numpy as np
 
 from .. import engine
 from ..config import ConfigError
+from ..kernels.plant import arm_disturbance
 from ..kernels.records import LoopState, State, Status
 from .model import ARM_JOINTS, WHEEL_JOINTS, build_mjcf
 
@@ -77,18 +78,15 @@ class TwinPlant:
 
     def state(self) -> State:
         """The twin's state now, laid out as the analytic plant's (omms.kernels.records.State)."""
-        q, v = self._qpos, self._qvel
+        q, v, R = self._qpos.tolist(), self._qvel.tolist(), self._xmat.tolist()
         w, qx, qy, qz = q[3], q[4], q[5], q[6]
         yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         # Keep the heading continuous across +-pi, as the analytic plant's is.
         self._yaw += (yaw - self._yaw + math.pi) % (2.0 * math.pi) - math.pi
-        R = self._xmat                      # row-major 3x3
-        wz = float(R[6] * v[3] + R[7] * v[4] + R[8] * v[5])  # body angular velocity -> world z
+        wz = R[6] * v[3] + R[7] * v[4] + R[8] * v[5]   # body angular velocity -> world z
         a, av, wq = self._arm_q, self._arm_v, self._wheel_q
-        return State(float(q[0]), float(q[1]), self._yaw, float(q[a[0]]), float(q[a[1]]),
-                     float(q[a[2]]), float(v[0]), float(v[1]), wz, float(v[av[0]]),
-                     float(v[av[1]]), float(v[av[2]]), float(q[wq[0]]), float(q[wq[1]]),
-                     float(q[wq[2]]))
+        return State(q[0], q[1], self._yaw, q[a[0]], q[a[1]], q[a[2]], v[0], v[1], wz,
+                     v[av[0]], v[av[1]], v[av[2]], q[wq[0]], q[wq[1]], q[wq[2]])
 
     def _command(self, cmd) -> None:
         self._ctrl[:] = (*cmd.u, *cmd.tau)
@@ -105,14 +103,15 @@ class TwinPlant:
         by itself) or the positions turned non-finite.
         """
         m, d, mj = self.model, self.data, self._mj
-        substep, arm_disturbance = self._K.slaves.substep, self._K.plant.arm_disturbance
+        substep = self._K.slaves.substep
         t, h = run.tk[k], m.opt.timestep
         sv, dist = run.servo, run.plant.disturbance
         ns = sv.slaves.steps if sv.slaves.on else 1
         servo, applied = st.servo, st.applied
         bad = mj.mjtWarning.mjWARN_BADQACC
         before = d.warning[bad].number
-        qfrc, dofs, stride = self._qfrc, self._arm_v, self._stride
+        qfrc, stride, step = self._qfrc, self._stride, mj.mj_step
+        d0, d1, d2 = self._arm_v
         warning = d.warning[bad]
         for j in range(ns):
             if j > 0:
@@ -120,9 +119,10 @@ class TwinPlant:
             cj, servo, applied = substep(j, x, cmd, servo, applied, sv)
             self._command(cj)
             for i in range(stride):
+                # The kernel run as Python: cheaper here than a call into compiled code.
                 taud = arm_disturbance(t + (j * stride + i) * h, dist)
-                qfrc[dofs] = (-taud[0], -taud[1], -taud[2])
-                mj.mj_step(m, d)
+                qfrc[d0], qfrc[d1], qfrc[d2] = -taud[0], -taud[1], -taud[2]
+                step(m, d)
             # MuJoCo resets a state whose accelerations turn non-finite and warns; later
             # steps of the period cannot bring the run back, so looking once is enough.
             if warning.number > before:
