@@ -28,4 +28,4 @@ class PDLaw:
         M = mass_matrix(joint_trig(y.theta), rb.m1, rb.m2, rb.m3, rb.L1, rb.L2, rb.L3, rb.printed)
         tau = [M[3 * i] * acc[0] + M[3 * i + 1] * acc[1] + M[3 * i + 2] * acc[2]
                for i in range(3)]                                            # M1 (Eq. 18) x acc
-        return (*u, *tau)                                                    # V x 3, N m x 3
+        return (*tau, *u)                                                    # N m x 3, V x 3

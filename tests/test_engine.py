@@ -54,3 +54,11 @@ def test_unknown_engine_is_a_config_error():
         sc.load("paper", ["engine=fortran"])
     with pytest.raises(ConfigError, match="engine"):
         engine.get("fortran")
+
+
+def test_the_python_path_of_each_slot():
+    """Oracle: the loop's call structure (run_chunk -> step -> tick -> control; step -> advance)."""
+    assert engine.python_path({"advance"}) == {"run_chunk", "step"}
+    assert engine.python_path({"control"}) == {"run_chunk", "step", "tick"}
+    assert engine.python_path({"advance", "control"}) == {"run_chunk", "step", "tick"}
+    assert engine.python_path(set()) == set()

@@ -29,7 +29,7 @@ def _episode(env, seed, policy, steps):
 def test_same_seed_same_episode_other_seed_other_friction():
     env = gymnasium.make("omms/Paper-v0", duration=0.5)
     rng = np.random.default_rng(0)
-    actions = [rng.uniform(-1, 1, 6) * [5, 5, 5, 0.05, 0.05, 0.05] for _ in range(50)]
+    actions = [rng.uniform(-1, 1, 6) * [0.05, 0.05, 0.05, 5, 5, 5] for _ in range(50)]
     it = iter(actions)
     a = _episode(env, 7, lambda o: next(it), 50)[0]
     it = iter(actions)
@@ -50,7 +50,7 @@ def test_the_paper_law_as_an_agent_follows_the_path_and_truncates_at_the_end():
     def policy(o):
         y, ref = env._observe()
         cmd = law.step(0.0, y, ref)
-        return np.array((*cmd.u, *cmd.tau))
+        return np.array((*cmd.tau, *cmd.u))
     steps, term, trunc, info = _episode(env, 0, policy, 1000)
     assert trunc and not term and len(steps) == 301
     r = omms.simulate(s, duration=3.0)
@@ -65,12 +65,12 @@ def test_the_paper_law_as_an_agent_follows_the_path_and_truncates_at_the_end():
 def _model(s):
     from omms import pack
     ctl = pack.controller_record(s)
-    return ctl.model, ctl.gains.theta_d, ctl.p_P, s.controller, False
+    return ctl.model, ctl.gains.theta_d, ctl.p_P, s.controller, False, s.engine
 
 
 def test_losing_the_path_terminates():
     env = gymnasium.make("omms/Paper-v0", duration=5.0)
-    steps, term, trunc, info = _episode(env, 0, lambda o: np.array([24.0, -24, 24, 0, 0, 0]),
+    steps, term, trunc, info = _episode(env, 0, lambda o: np.array([0, 0, 0, 24.0, -24, 24]),
                                         500)
     assert term and not trunc and info["status"] == "lost tracking"
     assert max(abs(info["e_true"][0]), abs(info["e_true"][1])) > 0.05

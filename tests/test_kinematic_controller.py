@@ -70,7 +70,7 @@ def paper_sample(q_WC, dq_WC, th, dth, ref, ctl):
     """One sample of the paper's law from its initial state, on a measurement with no
     disturbance and nothing applied or clipped before; ``ref`` is a 9-row of
     Path.reference. Returns the Kinematics the law was given and its PaperLog."""
-    y = Measurement(tuple(q_WC), tuple(dq_WC), tuple(th), tuple(dth), ZERO3, ZERO3, (0.0,) * 6,
+    y = Measurement(tuple(q_WC), tuple(dq_WC), tuple(th), tuple(dth), ZERO3, ZERO3, (False,) * 6,
                     ZERO3, ZERO3)
     r = Reference(tuple(ref[0:3]), tuple(ref[3:6]), tuple(ref[6:9]))
     m = ctl.model

@@ -22,7 +22,7 @@ class Constant:
 
     def step(self, t, y, ref):
         self.seen.append((t, y, ref))
-        return (1.0, -2.0, 0.5, 0.01, -0.02, 0.03)
+        return (0.01, -0.02, 0.03, 1.0, -2.0, 0.5)       # tau1..3 N m, u1..3 V
 """
 
 
@@ -50,11 +50,17 @@ def test_a_law_in_a_file_runs_on_the_analytic_plant_with_the_sensors_and_actuato
     assert t == pytest.approx(0.1)
     assert y.theta == (r["theta1"][10], r["theta2"][10], r["theta3"][10])
     assert ref.q_R == (r["X_R"][10], r["Y_R"][10], r["Phi_R"][10])
-    assert y.u_applied == (0.8, -0.8, 0.5) and y.clipped == (1.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+    assert y.u_applied == (0.8, -0.8, 0.5) and y.clipped == (True, True, False, False, False, False)
     # The paper's "known" mode hands the law the true disturbance, as the built-in gets it.
     assert y.f_d == (r["fd1"][10], r["fd2"][10], r["fd3"][10])
     # The paper's columns it does not log are NaN; the measured errors are there.
     assert np.all(np.isnan(r["Sv1"])) and np.all(np.isfinite(r["e1_meas"]))
+    # ... and the claims on them are not assessed, rather than passed or failed.
+    from omms import analysis
+    claims = {c["id"]: c for c in analysis.claims(r)}
+    for cid in ("mu_range", "eta_average_range", "Sv_settling", "ev_settling", "S_settling"):
+        assert claims[cid]["holds"] is None and claims[cid]["measured"] is None, cid
+    assert claims["eo_settling"]["holds"] is not None
 
 
 def test_known_disturbance_reaches_a_law_only_in_known_mode(tmp_path):
@@ -135,7 +141,7 @@ def test_the_example_pd_law_runs_from_the_command_line(tmp_path, monkeypatch, ca
 
 
 BAD = [
-    ("nope.py:Law", "no file nope.py"),
+    ("nope.py:Law", "nope.py"),
     ("my_law.py:Missing", "has no class 'Missing'"),
     ("my_law.py:NoStep", "NoStep has no method step"),
     ("my_law.py:Broken", "Broken() failed: RuntimeError: no"),
@@ -144,6 +150,8 @@ BAD = [
     ("my_law.py:NotANumber", "a value that is not a number"),
     ("my_law.py:Infinite", "Infinite.step returned a non-finite command at t = 0.010 s"),
     ("my_law.py:Scalar", "Scalar.step returned float"),
+    ("my_law.py:Raises", "Raises.step raised ZeroDivisionError at t = 0.000 s: division by zero"),
+    ("my_law.py:BadReset", "BadReset.reset raised TypeError"),
 ]
 BAD_LAWS = """
 import math
@@ -165,6 +173,12 @@ class Infinite:
 class Scalar:
     def reset(self, model, dt): pass
     def step(self, t, y, ref): return 1.0
+class Raises:
+    def reset(self, model, dt): pass
+    def step(self, t, y, ref): return 1 / 0
+class BadReset:
+    def reset(self): pass
+    def step(self, t, y, ref): return (0.0,) * 6
 """
 
 
@@ -192,6 +206,17 @@ def test_a_malformed_law_reference_is_refused_when_the_scenario_loads():
     for bad in ("just_a_name", "file.py:", ":Class", "file.py:not-an-identifier"):
         with pytest.raises(ConfigError, match="controller.law"):
             sc.load("paper", [f"controller.law={bad}"])
+
+
+def test_non_finite_set_points_are_refused():
+    nan3 = (math.nan,) * 3
+
+    class BadSetpoints(laws.PaperLaw):
+        def step(self, t, y, ref):
+            cmd = super().step(t, y, ref)
+            return laws.SlaveCommand(cmd.feedforward, cmd.setpoints._replace(ddq_WC=nan3))
+    with pytest.raises(ConfigError, match="non-finite set-points .ddq_WC. at t = 0.000 s"):
+        omms.simulate(sc.load("realistic"), duration=0.1, law=BadSetpoints())
 
 
 def test_with_the_slaves_a_law_must_give_set_points(tmp_path):

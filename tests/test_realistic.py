@@ -154,7 +154,7 @@ def test_anti_windup_freezes_the_integral_of_a_clipped_joint():
     from omms import pack
     from omms.kernels.endeffector import kinematics
     from omms.kernels.laws.paper import paper_law
-    from omms.kernels.records import Measurement, Reference
+    from omms.kernels.records import Command, Measurement, Reference
     out = {}
     nan3 = (math.nan,) * 3
     for aw in (False, True):
@@ -171,12 +171,12 @@ def test_anti_windup_freezes_the_integral_of_a_clipped_joint():
                             clipped, nan3, nan3)
             return y, kinematics(y.q_WC, y.dq_WC, y.theta, y.dtheta, ref.q_R, m.L1, m.L2, m.L3,
                                  ctl.p_P)
-        zero = pack.initial_loop_state(None).held
-        y, kin = measure(zero, (0.0,) * 6)
+        zero = Command((0.0,) * 3, (0.0,) * 3)
+        y, kin = measure(zero, (False,) * 6)
         st0 = pack.initial_law_state()
         cmd, _, st1, _ = paper_law(y, ref, kin, st0, ctl)
         # joint 1 was clipped over the last period, joints 2 and 3 were not
-        y, kin = measure(cmd, (0.0, 0.0, 0.0, 1.0, 0.0, 0.0))
+        y, kin = measure(cmd, (False, False, False, True, False, False))
         _, _, st2, _ = paper_law(y, ref, kin, st1, ctl)
         out[aw] = (st1.Iv, st2.Iv)
     (a0, a1), (b0, b1) = out[False], out[True]

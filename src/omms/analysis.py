@@ -140,11 +140,22 @@ def metrics(result) -> dict:
 
 
 def _claim(cid, text, paper, measured, unit, holds, note=""):
+    """A claim; ``holds = None`` means the run cannot assess it (``measured`` is then None)."""
     d = {"id": cid, "text": text, "paper": paper, "measured": measured, "unit": unit,
-         "holds": bool(holds)}
+         "holds": None if holds is None else bool(holds)}
     if note:
         d["note"] = note
     return d
+
+
+def _unlogged(result, names) -> bool:
+    """Whether the law left all of ``names`` unlogged (NaN: a Python law without ``log``)."""
+    return all(np.isnan(result[n]).all() for n in names)
+
+
+def _not_assessed(cid, text, paper, unit, what):
+    return _claim(cid, text, paper, None, unit, None,
+                  f"not assessed: the law does not log {what} (its columns are NaN)")
 
 
 def _round(x, n=6):
@@ -174,18 +185,25 @@ def claims(result) -> list[dict]:
     m = max(result.stats(f"tau{i}")[1] for i in (1, 2, 3))
     cl.append(_claim("tau_range", "Fig. 13: tau_M converges to constant values within +-2 N m",
                      2.0, _round(m), "N m", m <= 2.0, "max |tau_M| after the transient <= 2"))
-    m = max(result.stats(f"mu{i}")[1] for i in (1, 2, 3))
-    cl.append(_claim("mu_range", "Fig. 14: mu converges to constant values within +-0.01 rad/s^2",
-                     0.01, _round(m), "rad/s^2", m <= 0.01, "max |mu| after the transient <= 0.01"))
+    text = "Fig. 14: mu converges to constant values within +-0.01 rad/s^2"
+    if _unlogged(result, ("mu1", "mu2", "mu3")):
+        cl.append(_not_assessed("mu_range", text, 0.01, "rad/s^2", "mu"))
+    else:
+        m = max(result.stats(f"mu{i}")[1] for i in (1, 2, 3))
+        cl.append(_claim("mu_range", text, 0.01, _round(m), "rad/s^2", m <= 0.01,
+                         "max |mu| after the transient <= 0.01"))
     m = max(result.average_maxabs(f"u{i}", nav) for i in (1, 2, 3))
     raw = max(result.stats(f"u{i}")[1] for i in (1, 2, 3))
     cl.append(_claim("u_average_range", "Fig. 15: the average of u converges within +-24 V",
                      24.0, _round(m), "V", m <= 24.0,
                      f"1 s moving average after the transient; the raw max |u| is {raw:.1f} V"))
-    m = max(result.average_maxabs(f"eta{i}", nav) for i in (1, 2, 3))
-    cl.append(_claim("eta_average_range", "Fig. 16: the average of eta converges within "
-                     "+-0.2 m/s^2", 0.2, _round(m), "m/s^2", m <= 0.2,
-                     "1 s moving average after the transient"))
+    text = "Fig. 16: the average of eta converges within +-0.2 m/s^2"
+    if _unlogged(result, ("eta1", "eta2", "eta3")):
+        cl.append(_not_assessed("eta_average_range", text, 0.2, "m/s^2", "eta"))
+    else:
+        m = max(result.average_maxabs(f"eta{i}", nav) for i in (1, 2, 3))
+        cl.append(_claim("eta_average_range", text, 0.2, _round(m), "m/s^2", m <= 0.2,
+                         "1 s moving average after the transient"))
     def residual(names, scale, unit):
         vals = ", ".join(f"{n} {scale * result.stats(n)[1]:.3g}" for n in names)
         return f"; max after {TRANSIENT:g} s ({unit}): {vals}"
@@ -194,19 +212,19 @@ def claims(result) -> list[dict]:
     cl.append(_claim("eo_settling", "Figs. 17-18: e1, e2, e3 converge to zero after about 4 s",
                      4.0, _round(ts_eo), "s", ts_eo <= 6.0, settle + "6 s"
                      + residual(("e1", "e2"), 1e3, "mm") + residual(("e3",), 180 / math.pi, "deg")))
-    names = ("Sv1", "Sv2", "Sv3")
-    ts = max(result.stats(n)[3] for n in names)
-    cl.append(_claim("Sv_settling", "Fig. 19: S_v approaches zero from 4 s", 4.0, _round(ts),
-                     "s", ts <= 6.0, settle + "6 s" + residual(names, 1.0, "rad/s")))
-    names = ("ev1", "ev2", "ev3")
-    ts = max(result.stats(n)[3] for n in names)
-    cl.append(_claim("ev_settling", "Figs. 20-21: e_v goes to zero from 4 s and stays there",
-                     4.0, _round(ts), "s", ts <= 6.0, settle + "6 s" + residual(names, 1.0, "rad/s")))
-    names = ("S4", "S5", "S6")
-    ts = max(result.stats(n)[3] for n in names)
-    cl.append(_claim("S_settling", "Fig. 22: S approaches zero very quickly from 0.2 s", 0.2,
-                     _round(ts), "s", ts <= 0.5,
-                     settle + "0.5 s" + residual(names, 1.0, "m/s, m/s, rad/s")))
+    for cid, text, paper, limit, names, what, unit in (
+            ("Sv_settling", "Fig. 19: S_v approaches zero from 4 s", 4.0, 6.0,
+             ("Sv1", "Sv2", "Sv3"), "S_v", "rad/s"),
+            ("ev_settling", "Figs. 20-21: e_v goes to zero from 4 s and stays there", 4.0, 6.0,
+             ("ev1", "ev2", "ev3"), "e_v", "rad/s"),
+            ("S_settling", "Fig. 22: S approaches zero very quickly from 0.2 s", 0.2, 0.5,
+             ("S4", "S5", "S6"), "S", "m/s, m/s, rad/s")):
+        if _unlogged(result, names):
+            cl.append(_not_assessed(cid, text, paper, "s", what))
+            continue
+        ts = max(result.stats(n)[3] for n in names)
+        cl.append(_claim(cid, text, paper, _round(ts), "s", ts <= limit,
+                         settle + f"{limit:g} s" + residual(names, 1.0, unit)))
     ts_e = max(result.stats(n)[3] for n in ("e4", "e5", "e6"))
     cl.append(_claim("e_slower_than_eo", "Figs. 23-24: e4, e5, e6 converge to zero, more slowly "
                      "than e1, e2, e3", _round(ts_eo), _round(ts_e), "s",

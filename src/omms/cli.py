@@ -48,9 +48,12 @@ def _cmd_run(args) -> int:
     print(f"omms: running scenario '{scen.name}' -> {out}", file=sys.stderr)
     summary = write_run(scen, out, figures=not args.no_figures,
                         progress=None if args.quiet else _progress_printer(sys.stderr))
-    held = sum(1 for c in summary["claims"] if c["holds"])
+    assessed = [c for c in summary["claims"] if c["holds"] is not None]
+    held = sum(1 for c in assessed if c["holds"])
+    skipped = len(summary["claims"]) - len(assessed)
+    note = f" ({skipped} not assessed)" if skipped else ""
     print(f"omms: {summary['status']}; {summary['steps']} steps in "
-          f"{summary['wall_time_s']:.1f} s; claims holding: {held}/{len(summary['claims'])}",
+          f"{summary['wall_time_s']:.1f} s; claims holding: {held}/{len(assessed)}{note}",
           file=sys.stderr)
     print(out)
     return 0 if summary["status"] == "completed" else 1

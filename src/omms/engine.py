@@ -40,7 +40,8 @@ import types
 from . import kernels
 from .config import ConfigError
 
-__all__ = ["ENGINES", "get", "loop", "compile_modules", "cache_dir", "kernel_modules"]
+__all__ = ["ENGINES", "get", "loop", "python_path", "compile_modules", "cache_dir",
+           "kernel_modules"]
 
 ENGINES = ("reference", "compiled")
 
@@ -176,16 +177,29 @@ def loop(name: str, plant: bool = False, law: bool = False):
     return _loops[key]
 
 
-def _python_path(K, slots: set):
-    """``run_chunk`` run as Python on the way to the ``slots``, the engine's kernels elsewhere."""
-    originals = dict(zip(kernels.MODULES, kernel_modules()))
-    funcs = {}        # name -> (module name, original function)
-    for mname, mod in originals.items():
+#: The kernel modules the slots' path can run through: the loop, the tick, the law's entry.
+_PATH_MODULES = ("loop", "tick", "laws.dispatch")
+
+
+def _path_functions() -> dict:
+    """The kernels of :data:`_PATH_MODULES` by name: ``name -> (module name, function)``."""
+    funcs = {}
+    for mname in _PATH_MODULES:
+        mod = importlib.import_module(f"omms.kernels.{mname}")
         for key, val in mod.__dict__.items():
             if (isinstance(val, types.FunctionType) and val.__module__ == mod.__name__
                     and kernels.is_kernel(val)):
+                if key in funcs:
+                    raise RuntimeError(f"kernel {key!r} is defined in both {funcs[key][0]} and "
+                                       f"{mname}: the loop's slots need unique names")
                 funcs[key] = (mname, val)
-    # The Python path: every kernel that calls a slot or a function on the path.
+    return funcs
+
+
+def python_path(slots) -> set:
+    """The kernels that run as Python when ``slots`` ("advance", "control") hold objects:
+    every function of :data:`_PATH_MODULES` that calls a slot or a function on the path."""
+    funcs = _path_functions()
     path = set(slots)
     grew = True
     while grew:
@@ -194,15 +208,21 @@ def _python_path(K, slots: set):
             if key not in path and path & set(fn.__code__.co_names):
                 path.add(key)
                 grew = True
+    return path - set(slots)
+
+
+def _python_path(K, slots: set):
+    """``run_chunk`` run as Python on the way to the ``slots``, the engine's kernels elsewhere."""
+    funcs = _path_functions()
     clones = {}
-    for key in path - slots:
+    for key in python_path(slots):
         mname, fn = funcs[key]
         engine_mod = K
         for part in mname.split("."):
             engine_mod = getattr(engine_mod, part)
         clones[key] = _clone(fn, dict(engine_mod.__dict__))
     for c in clones.values():
-        for key in path:
+        for key in list(clones) + list(slots):
             if key in c.__globals__:
                 c.__globals__[key] = clones.get(key) or _SLOTS[key]
     return clones["run_chunk"]

@@ -13,8 +13,9 @@ observation             (21,)     float64: the measurement a law gets (omms.laws
                                   reference: q_WC (m, m, rad), dq_WC (m/s, m/s, rad/s),
                                   theta (rad), dtheta (rad/s), q_R (m, m, rad),
                                   V_R (m/s, m/s, rad/s), A_R (m/s^2, m/s^2, rad/s^2); W frame
-action                  (6,)      float64: u1..u3 (V), tau1..tau3 (N m), bounded by the
-                                  scenario's actuator limits (or +-100 V and +-15.4 N m
+action                  (6,)      float64: tau1..tau3 (N m), then u1..u3 (V), the order
+                                  of a law's command (omms.laws), bounded by the
+                                  scenario's actuator limits (or +-15.4 N m and +-100 V
                                   where it sets none); the actuators clip as always
 reward                  scalar    ``1 / (1 + d_o + d_p)`` in (0, 1] with
                                   ``d_o = |(e1, e2)| / 1 mm + |e3| / 1 deg`` and
@@ -97,7 +98,7 @@ class OMMSEnv(gymnasium.Env if gymnasium is not None else object):
         act = self.scenario.actuators
         u_max = act.wheel_voltage_limit or 100.0
         tau = tuple(t or joint_torque_limit() for t in act.joint_torque_limit)
-        high = np.array([u_max] * 3 + list(tau))
+        high = np.array(list(tau) + [u_max] * 3)
         self.action_space = spaces.Box(-high, high, dtype=np.float64)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(21,), dtype=np.float64)
         self._K = engine.get(self.scenario.engine)
@@ -151,8 +152,8 @@ class OMMSEnv(gymnasium.Env if gymnasium is not None else object):
         if self._run_chunk is None or self._k >= self._n or self._status != "running":
             raise RuntimeError("the episode is over (or not begun): call reset()")
         a = np.asarray(action, dtype=np.float64)
-        self._slot.cmd = Command((float(a[0]), float(a[1]), float(a[2])),
-                                 (float(a[3]), float(a[4]), float(a[5])))
+        self._slot.cmd = Command((float(a[3]), float(a[4]), float(a[5])),
+                                 (float(a[0]), float(a[1]), float(a[2])))
         k = self._k
         self._x, self._st, code, _ = self._run_chunk(k, k + 1, self._x, self._st, self._run,
                                                      self._out, self._plant or 0, self._slot)

@@ -10,8 +10,9 @@ A law is a class with two methods (docs/controllers.md has a worked example):
     Called at every control tick, ``t`` in s. ``measurement`` is what the sensor
     model gives the controller (a :class:`Measurement`), ``reference`` what the path
     gives (a :class:`Reference`). The command is the six actuator inputs
-    ``(u1, u2, u3, tau1, tau2, tau3)`` in V and N m: any sequence of six finite
-    numbers, or a :class:`Command`; with the slaves of Section 4.4 on
+    ``(tau1, tau2, tau3, u1, u2, u3)``, joint torques in N m then wheel voltages in V:
+    any sequence of six finite numbers in that order, or a :class:`Command` (named
+    fields ``u``, ``tau``); with the slaves of Section 4.4 on
     (``hierarchy.enabled``) a :class:`SlaveCommand`, the feed-forward and the
     set-points the slaves track between the ticks.
 
@@ -60,6 +61,7 @@ class Model(NamedTuple):
     p_P: tuple                  # m, m, rad: the target point P in the platform frame (Eq. 33)
     controller: ControllerSpec  # the scenario's [controller] table (gains, options)
     slaves: bool                # hierarchy.enabled: step must return a SlaveCommand
+    engine: str                 # the scenario's engine (omms.engine): "compiled" or "reference"
 
 
 class Law(Protocol):
@@ -87,7 +89,7 @@ def load(ref: str):
     if src.endswith(".py") or os.sep in src or "/" in src:
         path = os.path.abspath(src)
         if not os.path.isfile(path):
-            raise LawError(f"no file {src} (from {os.getcwd()})")
+            raise LawError(f"no file {path}")
         mod_name = f"omms_user_law_{abs(hash(path))}"
         spec = importlib.util.spec_from_file_location(mod_name, path)
         module = importlib.util.module_from_spec(spec)
@@ -115,18 +117,21 @@ def load(ref: str):
 
 
 def _six(value, who: str, t: float) -> Command:
-    """A law's returned value as a Command, or LawError."""
+    """A law's returned value as a Command, or LawError.
+
+    A sequence is ``(tau1, tau2, tau3, u1, u2, u3)``: N m, then V.
+    """
     if isinstance(value, Command):
-        flat = (*value.u, *value.tau)
+        flat = (*value.tau, *value.u)
     else:
         try:
             flat = tuple(value)
         except TypeError:
             raise LawError(f"{who}.step returned {type(value).__name__} at t = {t:.3f} s; "
-                           "expected six numbers (u1..u3 V, tau1..tau3 N m)") from None
+                           f"expected six numbers ({ORDER})") from None
     if len(flat) != 6:
         raise LawError(f"{who}.step returned {len(flat)} values at t = {t:.3f} s; expected six "
-                       "(u1..u3 V, tau1..tau3 N m)")
+                       f"({ORDER})")
     try:
         flat = tuple(float(v) for v in flat)
     except (TypeError, ValueError):
@@ -135,18 +140,30 @@ def _six(value, who: str, t: float) -> Command:
     if not all(math.isfinite(v) for v in flat):
         raise LawError(f"{who}.step returned a non-finite command at t = {t:.3f} s: "
                        f"{', '.join(f'{v:.4g}' for v in flat)}")
-    return Command(flat[0:3], flat[3:6])
+    return Command(flat[3:6], flat[0:3])
 
 
-def _three(v) -> tuple:
-    return (float(v[0]), float(v[1]), float(v[2]))
+#: The order of a command given as six numbers.
+ORDER = "tau1..tau3 N m, then u1..u3 V"
+
+
+def _three(v, who: str, what: str, t: float) -> tuple:
+    try:
+        out = (float(v[0]), float(v[1]), float(v[2]))
+    except (TypeError, ValueError, IndexError):
+        raise LawError(f"{who}.step returned set-points whose {what} is not three numbers at "
+                       f"t = {t:.3f} s") from None
+    if not all(math.isfinite(x) for x in out):
+        raise LawError(f"{who}.step returned non-finite set-points ({what}) at t = {t:.3f} s")
+    return out
 
 
 class LawSlot:
     """A law object in the loop's ``law`` slot (omms.engine): it stands for the built-in law.
 
     Calls ``law.reset`` on construction and ``law.step`` at every tick; checks and converts
-    what it returns.
+    what it returns. An exception the law raises ends the run in one line (LawError) that
+    names the law, the method and the time.
     """
 
     def __init__(self, law, scenario, run):
@@ -154,22 +171,37 @@ class LawSlot:
         self.who = type(law).__name__
         ctl = run.controller
         self.slaves = bool(scenario.hierarchy.enabled)
-        law.reset(Model(ctl.model, ctl.gains.theta_d, ctl.p_P, scenario.controller, self.slaves),
-                  float(run.T))
+        model = Model(ctl.model, ctl.gains.theta_d, ctl.p_P, scenario.controller, self.slaves,
+                      scenario.engine)
+        try:
+            law.reset(model, float(run.T))
+        except LawError:
+            raise
+        except Exception as exc:
+            raise LawError(f"{self.who}.reset raised {type(exc).__name__}: {exc}") from None
 
     def control(self, t, y, ref, kin, st, ctl):
         """``(Command, Setpoints, PaperState, PaperLog)`` as the built-in ``control`` kernel."""
-        out = self.law.step(float(t), y, ref)
+        who, t = self.who, float(t)
+        try:
+            out = self.law.step(t, y, ref)
+        except LawError:
+            raise
+        except Exception as exc:
+            raise LawError(f"{who}.step raised {type(exc).__name__} at t = {t:.3f} s: {exc}") \
+                from None
         if isinstance(out, SlaveCommand):
-            cmd = _six(out.feedforward, self.who, t)
+            cmd = _six(out.feedforward, who, t)
             sp = out.setpoints
-            setpoints = Setpoints(_three(sp.dtheta), _three(sp.ddtheta), _three(sp.dq_WC),
-                                  _three(sp.ddq_WC))
+            setpoints = Setpoints(_three(sp.dtheta, who, "dtheta", t),
+                                  _three(sp.ddtheta, who, "ddtheta", t),
+                                  _three(sp.dq_WC, who, "dq_WC", t),
+                                  _three(sp.ddq_WC, who, "ddq_WC", t))
         elif self.slaves:
-            raise LawError(f"with hierarchy.enabled {self.who}.step must return an "
+            raise LawError(f"with hierarchy.enabled {who}.step must return an "
                            "omms.laws.SlaveCommand (feed-forward and set-points)")
         else:
-            cmd = _six(out, self.who, t)
+            cmd = _six(out, who, t)
             setpoints = Setpoints(_NAN3, _NAN3, _NAN3, _NAN3)
         log = getattr(self.law, "log", None)
         return cmd, setpoints, st, log if isinstance(log, PaperLog) else NAN_LOG
@@ -178,19 +210,21 @@ class LawSlot:
 class _BuiltinLaw:
     """A built-in law kernel behind the contract; subclass it to wrap or change it.
 
-    ``engine_name`` chooses the kernels' engine (omms.engine), compiled by default.
+    ``engine_name`` chooses the kernels' engine (omms.engine); by default the scenario's.
     """
 
-    kernel = "paper_law"
+    @staticmethod
+    def kernel(K):
+        """The law kernel of the engine's kernels ``K``."""
+        return K.laws.paper.paper_law
 
-    def __init__(self, engine_name: str = "compiled"):
+    def __init__(self, engine_name: str | None = None):
         self.engine_name = engine_name
 
     def reset(self, model: Model, dt: float) -> None:
-        K = engine.get(self.engine_name)
+        K = engine.get(self.engine_name or model.engine)
         self._kinematics = K.endeffector.kinematics
-        self._law = (K.laws.paper.paper_law if self.kernel == "paper_law"
-                     else K.laws.baselines.pid_law)
+        self._law = self.kernel(K)
         self._ctl = Controller(model.robot, gains_record(model.controller),
                                options_record(model.controller), float(dt), model.p_P)
         self.state = initial_law_state()
@@ -214,11 +248,11 @@ class PaperLaw(_BuiltinLaw):
     built-in does. It logs its sliding variables (``self.log``).
     """
 
-    kernel = "paper_law"
-
 
 class PIDLaw(_BuiltinLaw):
     """The PID baseline (omms.kernels.laws.baselines) through the contract (needs the slaves)."""
 
-    kernel = "pid_law"
+    @staticmethod
+    def kernel(K):
+        return K.laws.baselines.pid_law
 

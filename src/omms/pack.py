@@ -171,7 +171,7 @@ def initial_loop_state(sensors: SensorState) -> LoopState:
     law = initial_law_state()
     servo = ServoState(SlaveState(_ZERO3, _ZERO3, _ZERO3, _ZERO3, False), zero,
                        Setpoints(_ZERO3, _ZERO3, _ZERO3, _ZERO3), 0.0)
-    return LoopState(law, sensors, servo, zero, Applied(_ZERO3, _ZERO3, (0.0,) * 6))
+    return LoopState(law, sensors, servo, zero, Applied(_ZERO3, _ZERO3, (False,) * 6))
 
 
 @functools.lru_cache(maxsize=8)

@@ -1,6 +1,7 @@
 """Write a run's outputs: resolved scenario, time series, summary and figures."""
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import platform as _platform
@@ -31,10 +32,19 @@ def _twin_extras(result, out: str, figures: bool, summary: dict) -> None:
 EXTRAS = {"mujoco": _twin_extras}
 
 
+def _law_identity(ref: str) -> dict | None:
+    """``{"ref", "sha256"}`` of a law file (``controller.law``), None for a built-in law."""
+    src, sep, _cls = ref.rpartition(":")
+    if not sep or not src.endswith(".py") or not os.path.isfile(src):
+        return None if not ref else {"ref": ref}
+    with open(src, "rb") as fh:
+        return {"ref": ref, "sha256": hashlib.sha256(fh.read()).hexdigest()}
+
+
 def summarize(result: SimulationResult) -> dict:
     """The ``summary.json`` content of a run (SI units)."""
     scen = result.scenario
-    return {
+    summary = {
         "scenario": scen.name,
         "seed": scen.seed,
         "status": result.status,
@@ -47,9 +57,15 @@ def summarize(result: SimulationResult) -> dict:
         "metrics": metrics(result),
         "claims": claims(result),
     }
+    law = _law_identity(scen.controller.law)
+    if law:
+        summary["law"] = law      # which Python law ran, and the file's hash
+    return summary
 
 
 def _fmt(v) -> str:
+    if v is None:
+        return "not assessed"
     if isinstance(v, bool):
         return "yes" if v else "no"
     if isinstance(v, float):

@@ -130,6 +130,7 @@ from .controllers import ControllerSpec
 from .disturbance import DisturbanceSpec
 from .params import RobotParams
 from .path import Path, PathSpec
+from .plants import PLANTS
 from .twin.model import TwinSpec
 
 __all__ = ["InitialState", "ModelSpec", "SimSpec", "Scenario", "builtin_names", "load",
@@ -190,7 +191,7 @@ class Scenario:
     seed: int = param(0, "", "", nonnegative)
     engine: str = param("compiled", "", "omms.engine", one_of("reference", "compiled"))
     plant: str = param("analytic", "", "the true plant: Eqs. 12 and 18, or the MuJoCo twin",
-                       one_of("analytic", "mujoco"))
+                       one_of(*PLANTS))
     robot: RobotParams = RobotParams()
     model: ModelSpec = ModelSpec()
     disturbance: DisturbanceSpec = DisturbanceSpec()
@@ -253,9 +254,24 @@ def builtin_text(name: str) -> str:
     return f.read_text()
 
 
+def _build(data: dict) -> Scenario:
+    """The Scenario of ``data``, validated, with a law file's path made absolute.
+
+    ``controller.law = "FILE.py:CLASS"`` is a path from the current folder; the resolved
+    scenario (``omms show``, a run's ``scenario.toml``) holds it absolute, so that a rerun
+    from another folder finds the same file.
+    """
+    s = from_dict(Scenario, data)
+    src, sep, cls = s.controller.law.rpartition(":")
+    if sep and (src.endswith(".py") or "/" in src) and not os.path.isabs(src):
+        law = f"{os.path.abspath(src)}:{cls}"
+        s = dataclasses.replace(s, controller=dataclasses.replace(s.controller, law=law))
+    return s
+
+
 def loads(text: str, source: str = "<string>") -> Scenario:
     """Scenario from TOML text; raises :class:`ConfigError` on any bad value."""
-    return from_dict(Scenario, _read_with_base(text, source, ()))
+    return _build(_read_with_base(text, source, ()))
 
 
 def load(name_or_path: str, overrides: Iterable[str] = ()) -> Scenario:
@@ -268,7 +284,7 @@ def load(name_or_path: str, overrides: Iterable[str] = ()) -> Scenario:
     for item in overrides:
         key, value = parse_override(item)
         _set_nested(data, key, value)
-    return from_dict(Scenario, data)
+    return _build(data)
 
 
 def _read_text(path: str, field: str) -> str:
@@ -351,7 +367,7 @@ def apply_overrides(scenario: Scenario, overrides: Iterable[str]) -> Scenario:
     for item in overrides:
         key, value = parse_override(item)
         _set_nested(data, key, value)
-    return from_dict(Scenario, data)
+    return _build(data)
 
 
 def dumps(scenario: Scenario) -> str:

@@ -14,21 +14,21 @@ __all__ = ["clip", "saturate"]
 
 @kernel
 def clip(v: float, lim: float):
-    """``(v clipped to +-lim, 1.0 if clipped else 0.0)``; ``lim = 0`` means no limit."""
+    """``(v clipped to +-lim, whether it was clipped)``; ``lim = 0`` means no limit."""
     if lim > 0.0:
         if v > lim:
-            return lim, 1.0
+            return lim, True
         if v < -lim:
-            return -lim, 1.0
-    return v, 0.0
+            return -lim, True
+    return v, False
 
 
 @kernel
 def saturate(cmd, limits):
     """Clip a Command to the Limits: ``(command, flags, n)``.
 
-    ``flags`` is a 6-tuple (u1..3, tau1..3) of 1.0 for each channel clipped and 0.0
-    otherwise, ``n`` the number of channels clipped.
+    ``flags`` is a 6-tuple of booleans (u1..3, tau1..3), true for each channel clipped,
+    ``n`` the number of channels clipped.
     """
     u0, f0 = clip(cmd.u[0], limits.u_max)
     u1, f1 = clip(cmd.u[1], limits.u_max)
@@ -37,4 +37,4 @@ def saturate(cmd, limits):
     t1, f4 = clip(cmd.tau[1], limits.tau_max[1])
     t2, f5 = clip(cmd.tau[2], limits.tau_max[2])
     return (Command((u0, u1, u2), (t0, t1, t2)), (f0, f1, f2, f3, f4, f5),
-            int(f0 + f1 + f2 + f3 + f4 + f5))
+            int(f0) + int(f1) + int(f2) + int(f3) + int(f4) + int(f5))

@@ -9,8 +9,7 @@ from __future__ import annotations
 
 from . import kernel
 
-__all__ = ["add3", "sub3", "mul3", "scale3", "div3", "matvec3", "mattvec3", "solve3", "det3",
-           "row3"]
+__all__ = ["add3", "sub3", "mul3", "scale3", "div3", "matvec3", "mattvec3", "solve3", "row3"]
 
 
 @kernel
@@ -63,14 +62,6 @@ def mattvec3(A, x):
     return (A[0] * x[0] + A[3] * x[1] + A[6] * x[2],
             A[1] * x[0] + A[4] * x[1] + A[7] * x[2],
             A[2] * x[0] + A[5] * x[1] + A[8] * x[2])
-
-
-@kernel
-def det3(A) -> float:
-    """Determinant of a 3x3 matrix (9-tuple)."""
-    return (A[0] * (A[4] * A[8] - A[5] * A[7])
-            - A[1] * (A[3] * A[8] - A[5] * A[6])
-            + A[2] * (A[3] * A[7] - A[4] * A[6]))
 
 
 @kernel

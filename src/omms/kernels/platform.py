@@ -86,7 +86,10 @@ def platform_velocity(S, C, z, L: float, r: float):
 
 @kernel
 def body_velocity(phi: float, dq_WC):
-    """``(v_c, omega_c)`` of Eq. 8: speed along the platform's X0 axis (m/s), yaw rate (rad/s)."""
+    """``(v_c, omega_c)`` of Eq. 8: speed along the platform's X0 axis (m/s), yaw rate (rad/s).
+
+    Not on the loop's path (the laws work in W); the paper's Eq. 8 for users and tests.
+    """
     return (math.cos(phi) * dq_WC[0] + math.sin(phi) * dq_WC[1], dq_WC[2])
 
 
@@ -139,6 +142,8 @@ def eq13_matrices(S, C, m: float, I: float, L: float, alpha: float, beta: float)
     """``(Mbar, Vbar)`` of Eq. 13 as 9-tuples: ``Mbar = H^T M / alpha``, ``Vbar = H^T V / alpha``.
 
     Units: Mbar in V s^2/m (columns 1-2) and V s^2 (column 3); Vbar likewise in V s/m, V s.
+    Not on the loop's path (Eq. 38 is applied through its generalized force,
+    omms.kernels.laws.dsmc); the paper's Eq. 13 for users and tests.
     """
     H = wheel_matrix_inverse(S, C, L)
     # (H^T)[i, j] = H[j, i]; M and V are diagonal.

@@ -199,7 +199,7 @@ class Measurement(NamedTuple):
     dtheta: tuple       # rad/s, joint rates
     u_applied: tuple    # V, mean wheel voltages over the last period
     tau_applied: tuple  # N m, mean joint torques over the last period
-    clipped: tuple      # 6 x (0 or 1): channels (u1..3, tau1..3) the limits clipped
+    clipped: tuple      # 6 booleans: the channels (u1..3, tau1..3) the limits clipped
     tau_1d: tuple       # N m, the arm disturbance (known mode only)
     f_d: tuple          # N, N, N m: the friction disturbance of Eq. 14 (known mode only)
 
@@ -222,7 +222,7 @@ class Setpoints(NamedTuple):
     dtheta: tuple       # rad/s, joint rates at the tick
     ddtheta: tuple      # rad/s^2, their commanded rate of change
     dq_WC: tuple        # m/s, m/s, rad/s, platform velocity in W at the tick
-    ddq_WC: tuple       # its commanded rate of change, W
+    ddq_WC: tuple       # m/s^2, m/s^2, rad/s^2: its commanded rate of change, W
 
 
 class Kinematics(NamedTuple):
@@ -255,7 +255,7 @@ class Gains(NamedTuple):
     Qv: tuple           # 1/s
     P: tuple            # m/s^2, Eqs. 40/45
     Q: tuple            # 1/s
-    delta: float        # Eq. 46
+    delta: float        # Eq. 46's boundary layer: rad/s for S_v, m/s (and rad/s) for S
     theta_d: tuple      # rad, the desired posture (Section 3.2)
     observer_bandwidth: tuple  # rad/s, arm and platform
     posture_kp: tuple   # 1/s, PID baseline
@@ -289,48 +289,48 @@ class PaperState(NamedTuple):
     Iv: tuple           # rad, integral of e_v (Eq. 25)
     dtheta_d_prev: tuple  # rad/s, last dtheta_d (for Eq. 22's ddtheta_d)
     omega_c_prev: float   # rad/s
-    V_E_prev: tuple     # last V_E, W
+    V_E_prev: tuple     # last V_E: m/s, m/s, rad/s, W
     started: bool       # a previous sample exists
     tau_1d_hat: tuple   # N m, the estimate (or known value) used for tau_1d
     f_d_hat: tuple      # N, N, N m, likewise for f_d
     dtheta_prev: tuple  # rad/s, last measured joint rates (observer)
-    dq_WC_prev: tuple   # last measured platform velocity (observer)
+    dq_WC_prev: tuple   # m/s, m/s, rad/s: last measured platform velocity, W (observer)
     Ie: tuple           # m, m, rad s: integral of the posture error (PID baseline)
 
 
 class PaperLog(NamedTuple):
     """What the paper's laws computed at a tick (time-series columns; NaN for a user law)."""
-    de4: float
-    de5: float
-    de6: float
-    ev1: float
+    de4: float          # m/s, posture error rate (Eq. 35), platform frame
+    de5: float          # m/s
+    de6: float          # rad/s
+    ev1: float          # rad/s, joint rate error (Eq. 24)
     ev2: float
     ev3: float
-    Sv1: float
+    Sv1: float          # rad/s, integral sliding surface (Eq. 25)
     Sv2: float
     Sv3: float
-    S4: float
-    S5: float
-    S6: float
-    mu1: float
+    S4: float           # m/s, differential sliding surface (Eq. 37)
+    S5: float           # m/s
+    S6: float           # rad/s
+    mu1: float          # rad/s^2, the ISMC's auxiliary input (Eq. 44)
     mu2: float
     mu3: float
-    eta1: float
-    eta2: float
-    eta3: float
-    dtheta1_d: float
+    eta1: float         # m/s^2, the DSMC's auxiliary input (Eq. 45), W
+    eta2: float         # m/s^2
+    eta3: float         # rad/s^2
+    dtheta1_d: float    # rad/s, the kinematic controller's joint rates (Eq. 21)
     dtheta2_d: float
     dtheta3_d: float
-    ddtheta1_d: float
+    ddtheta1_d: float   # rad/s^2, their difference (Eq. 22)
     ddtheta2_d: float
     ddtheta3_d: float
-    domega_c: float
-    taud_hat1: float
+    domega_c: float     # rad/s^2, the d(omega_c)/dt in Delta_1 (Eq. 40)
+    taud_hat1: float    # N m, the tau_1d the laws used (known, estimated or 0)
     taud_hat2: float
     taud_hat3: float
-    fd_hat1: float
-    fd_hat2: float
-    fd_hat3: float
+    fd_hat1: float      # N, the f_d the laws used, W
+    fd_hat2: float      # N
+    fd_hat3: float      # N m
 
 
 # --------------------------------------------------------------------------- sensors
@@ -442,7 +442,7 @@ class Applied(NamedTuple):
     """What acted over the last period: the mean command and the clip flags."""
     u: tuple              # V
     tau: tuple            # N m
-    clipped: tuple        # 6 x (0.0 or 1.0), u1..3 then tau1..3
+    clipped: tuple        # 6 booleans, u1..3 then tau1..3
 
 
 class Servo(NamedTuple):
@@ -499,39 +499,39 @@ class Run(NamedTuple):
 
 class TruthRow(NamedTuple):
     """The true robot at a tick (time-series columns)."""
-    t: float
-    X_R: float
-    Y_R: float
-    Phi_R: float
-    X_E: float
-    Y_E: float
-    Phi_E: float
-    X_C: float
-    Y_C: float
-    Phi_C: float
-    theta1: float
+    t: float            # s
+    X_R: float          # m, the reference, W
+    Y_R: float          # m
+    Phi_R: float        # rad
+    X_E: float          # m, the end-effector, W
+    Y_E: float          # m
+    Phi_E: float        # rad
+    X_C: float          # m, the platform, W
+    Y_C: float          # m
+    Phi_C: float        # rad
+    theta1: float       # rad, joint angles
     theta2: float
     theta3: float
-    dX_C: float
-    dY_C: float
-    dPhi_C: float
-    dtheta1: float
+    dX_C: float         # m/s, the platform's velocity, W
+    dY_C: float         # m/s
+    dPhi_C: float       # rad/s
+    dtheta1: float      # rad/s, joint rates
     dtheta2: float
     dtheta3: float
-    e1: float
-    e2: float
-    e3: float
-    e4: float
-    e5: float
-    e6: float
-    vE: float
-    w1: float
+    e1: float           # m, tracking error (Eq. 19), end-effector frame
+    e2: float           # m
+    e3: float           # rad
+    e4: float           # m, posture error (Eq. 34), platform frame
+    e5: float           # m
+    e6: float           # rad
+    vE: float           # m/s, the end-effector's speed
+    w1: float           # rad/s, wheel speeds (Eq. 6)
     w2: float
     w3: float
-    fd1: float
-    fd2: float
-    fd3: float
-    taud1: float
+    fd1: float          # N, the friction disturbance of Eq. 14, W
+    fd2: float          # N
+    fd3: float          # N m
+    taud1: float        # N m, the arm disturbance tau_1d
     taud2: float
     taud3: float
 

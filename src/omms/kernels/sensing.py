@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 
 from . import kernel
-from .adc import encoder_count
+from .adc import encoder_angle, encoder_count
 from .arm import fk_local, link_vectors
 from .endeffector import q_WE, wrap_angle
 from .estimation import odometry_step, rate_estimator_step
@@ -51,7 +51,8 @@ def encoder_angles(x, sn):
     c1 = encoder_count(th[1], thr[1], kj, phj[1])
     c2 = encoder_count(th[2], thr[2], kj, phj[2])
     th0 = sn.theta0
-    joints = (th0[0] + c0 / kj, th0[1] + c1 / kj, th0[2] + c2 / kj)
+    joints = (encoder_angle(c0, th0[0], kj), encoder_angle(c1, th0[1], kj),
+              encoder_angle(c2, th0[2], kj))
     return joints, (encoder_count(w[0], wr[0], kw, phw[0]) / kw,
                     encoder_count(w[1], wr[1], kw, phw[1]) / kw,
                     encoder_count(w[2], wr[2], kw, phw[2]) / kw)

@@ -125,9 +125,8 @@ def substep(j: int, x, cmd0, ss, applied, sv):
     else:
         cj, ss = servo(j, x, ss, sv)
         cj, flags, _n = saturate(cj, sv.limits)
-        clipped = (max(clipped[0], flags[0]), max(clipped[1], flags[1]),
-                   max(clipped[2], flags[2]), max(clipped[3], flags[3]),
-                   max(clipped[4], flags[4]), max(clipped[5], flags[5]))
+        clipped = (clipped[0] or flags[0], clipped[1] or flags[1], clipped[2] or flags[2],
+                   clipped[3] or flags[3], clipped[4] or flags[4], clipped[5] or flags[5])
         u0, t0 = applied.u, applied.tau
     u = (u0[0] + cj.u[0] / ns, u0[1] + cj.u[1] / ns, u0[2] + cj.u[2] / ns)
     tau = (t0[0] + cj.tau[0] / ns, t0[1] + cj.tau[1] / ns, t0[2] + cj.tau[2] / ns)

@@ -148,7 +148,11 @@ def pivot_height(r: float, b: float, kappa: float) -> float:
 
 @kernel
 def eq47_arc_bias(r: float, b: float, kappa: float) -> float:
-    """``r - pivot_height`` (m): Eq. 47's bias of e2 on an arc, ``b^2 kappa / 2`` to first order."""
+    """``r - pivot_height`` (m): Eq. 47's bias of e2 on an arc, ``b^2 kappa / 2`` to first order.
+
+    Not on the loop's path (the loop uses the compensated Eq. 47); the analysis of
+    docs/sensors.md.
+    """
     return r - pivot_height(r, b, kappa)
 
 

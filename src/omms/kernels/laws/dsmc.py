@@ -89,8 +89,10 @@ def auxiliary_input(S, e, de, k, Q, P, delta: float, mode: int, p_P, omega_c: fl
         domega = 0.0
     om = omega_c
     ax, ay = e[0] + p_P[0], e[1] + p_P[1]
-    d1 = domega * ay + 2.0 * om * de[1] + om * om * ax + k[0] * de[0]          # Delta_1, Eq. 40
-    d2 = -domega * ax - 2.0 * om * de[0] + om * om * ay + k[1] * de[1]
+    # Delta_1 of Eq. 40: the rotating-frame terms of Eq. 36's dd e (with ax, ay for
+    # e4 and e5 + D) plus k de.
+    d1 = domega * ay + 2.0 * om * de[1] + om * om * ax + k[0] * de[0]          # Eqs. 36, 40
+    d2 = -domega * ax - 2.0 * om * de[0] + om * om * ay + k[1] * de[1]         # Eqs. 36, 40
     z0 = Q[0] * S[0] + P[0] * switch(S[0], delta, mode) + d1                   # Eq. 45
     z1 = Q[1] * S[1] + P[1] * switch(S[1], delta, mode) + d2
     return (c_C * z0 - s_C * z1, s_C * z0 + c_C * z1, eta3), domega            # G^-1 (...)

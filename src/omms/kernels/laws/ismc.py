@@ -51,11 +51,11 @@ def integral(Iv, e_v, T: float, hold, started: bool, anti_windup: bool):
     """The integral of Eq. 25 one period on: ``Iv + e_v T`` (rad).
 
     With ``anti_windup`` (conditional integration) a joint whose torque the
-    actuators clipped during the last period (``hold[i] > 0.5``, the clip flags of
-    tau1..3) keeps its integral.
+    actuators clipped during the last period (``hold[i]``, the clip flags of tau1..3)
+    keeps its integral.
     """
     new = add3(Iv, scale3(e_v, T))                                             # Eq. 25
     if anti_windup and started:
-        return (Iv[0] if hold[0] > 0.5 else new[0], Iv[1] if hold[1] > 0.5 else new[1],
-                Iv[2] if hold[2] > 0.5 else new[2])
+        return (Iv[0] if hold[0] else new[0], Iv[1] if hold[1] else new[1],
+                Iv[2] if hold[2] else new[2])
     return new
