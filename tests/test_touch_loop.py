@@ -10,7 +10,7 @@ from omms.config import ConfigError
 from omms.kernels.arm import fk_local, link_vectors
 from omms.kernels.endeffector import q_WE
 from omms.kernels.records import Estimator, SensorState
-from omms.kernels.sensing import encoder_angles, measure, touch_correction
+from omms.kernels.sensing import encoder_angles, measure, raw_readings, touch_correction
 from omms.kernels.touch import guide_nearest
 
 ZERO3 = (0.0, 0.0, 0.0)
@@ -62,7 +62,9 @@ def test_touch_correction_removes_cross_track_and_heading_drift(s_along):
     # What odometry and the arm's kinematics put E at, along the rail (the heading error
     # swings E about C too).
     along = (_q_E(y, th, a)[0:2] - qE_true[0:2]) @ t
-    q_fix = np.array(touch_correction(tuple(y), th, x, sn, 0, true, true))
+    rd = raw_readings(0, x, sn, true)                 # the true robot on the rail
+    assert rd.touch_ok
+    q_fix = np.array(touch_correction(tuple(y), th, rd, sn, true))
     qE_hat = _q_E(q_fix, th, a)
     d = qE_hat[0:2] - qE_true[0:2]
     assert abs(d @ n) < 2e-4                       # cross-track: back within 0.2 mm
@@ -77,7 +79,7 @@ def test_touch_correction_removes_cross_track_and_heading_drift(s_along):
     # and keeps it as its odometry pose.
     wheels = (x.wheel1, x.wheel2, x.wheel3)
     sn_exact = sn._replace(theta0=th, theta_ref=th, wheel_ref=wheels)
-    th_enc, w_enc = encoder_angles(x, sn_exact)
+    th_enc, w_enc = encoder_angles(raw_readings(0, x, sn_exact, true), sn_exact)
     assert th_enc == th
     ss = SensorState(tuple(y), w_enc, Estimator(th, ZERO3), Estimator(w_enc, ZERO3))
     (q_meas, _dq, _th, _dth), ss_new = measure(0, x, ss, sn_exact, true, true)

@@ -137,8 +137,8 @@ def sensing_records(scenario, x0: State, n_samples: int, rng: np.random.Generato
         return sn, SensorState(_ZERO3, _ZERO3, Estimator(_ZERO3, _ZERO3),
                                Estimator(_ZERO3, _ZERO3))
     # At rest at power-up: the estimators start from the first readings and zero rates.
-    from .kernels.sensing import encoder_angles
-    th_hat, w_hat = encoder_angles(x0, sn)
+    from .kernels.sensing import encoder_angles, raw_readings
+    th_hat, w_hat = encoder_angles(raw_readings(0, x0, sn, robot_record(scenario.robot)), sn)
     q0 = (x0.X_C, x0.Y_C, x0.Phi_C)     # Table 2's start pose is known
     return sn, SensorState(q0, w_hat, Estimator(th_hat, _ZERO3), Estimator(w_hat, _ZERO3))
 

@@ -27,7 +27,7 @@ __all__ = ["Friction", "Kind", "DisturbanceMode", "ThetaDDd", "QddRef", "OmegaDo
            "Switching", "Method", "Status", "State", "Input", "Robot", "Disturbance", "Plant",
            "Measurement", "Reference", "Command", "Setpoints", "Kinematics", "Gains", "Options",
            "Controller", "PaperState", "PaperLog", "AdcChannel", "Estimator", "EstimatorParams",
-           "TouchParams", "Contact", "Sensing", "SensorState", "SlaveParams", "SlaveState",
+           "TouchParams", "Contact", "Sensing", "Readings", "SensorState", "SlaveParams", "SlaveState",
            "Servo", "ServoState", "Limits", "Applied", "LoopState", "Run", "TruthRow",
            "ActuationRow", "MeasuredRow", "ROW_RECORDS", "COLUMNS", "enum_names"]
 
@@ -397,6 +397,20 @@ class Sensing(NamedTuple):
     touch_params: TouchParams
     tables: object        # (2, n + 1, 5) array: rail and roller-centre curve (kernels.touch)
     touch_noise: object   # (samples, 2) array of standard normal samples
+
+
+class Readings(NamedTuple):
+    """What the sensor hardware gives at a tick, raw (omms.kernels.sensing.raw_readings).
+
+    Encoder counts are integer-valued floats, counted from power-up; the touch sensor's
+    potentiometers are ADC codes. The master turns them into a Measurement
+    (omms.kernels.sensing.process); on the robot they travel as bytes (omms.system).
+    """
+    joint_counts: tuple   # 3 counts: joint encoders
+    wheel_counts: tuple   # 3 counts: wheel encoders
+    touch_ok: bool        # the touch sensor's rollers are on the rail, its slider in its stroke
+    slider_code: float    # ADC code of the touch sensor's linear potentiometer (d_e)
+    bar_code: float       # ADC code of its rotary potentiometer (psi)
 
 
 class SensorState(NamedTuple):

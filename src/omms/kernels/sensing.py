@@ -32,47 +32,62 @@ from .endeffector import q_WE, wrap_angle
 from .estimation import odometry_step, rate_estimator_step
 from .plant import dq_WC, dtheta, q_WC, theta
 from .platform import platform_velocity, wheel_directions
-from .records import SensorState
-from .touch import contact, eq47_compensated, guide_nearest, guide_point, readings
+from .records import Readings, SensorState
+from .touch import codes, contact, eq47_compensated, guide_nearest, guide_point, values
 
-__all__ = ["encoder_angles", "measure", "touch_correction"]
+__all__ = ["raw_readings", "encoder_angles", "process", "measure", "touch_correction"]
 
 
 @kernel
-def encoder_angles(x, sn):
-    """Joint angles (the pots' offset plus the joint encoders) and wheel encoder angles, rad.
+def raw_readings(k: int, x, sn, true):
+    """What the sensor hardware reads at tick ``k`` from the true State ``x``: a Readings.
 
-    ``x`` the true State, ``sn`` the run's Sensing.
+    The encoders count from power-up (with their unknown fraction of a count); the touch
+    sensor touches the rail with the true robot (the true link lengths of the Robot
+    ``true``) and its potentiometers are read through the ADC with this tick's noise
+    samples.
     """
     kj, kw = sn.k_joint, sn.k_wheel
     th, thr, phj = theta(x), sn.theta_ref, sn.phase_joint
     w, wr, phw = (x.wheel1, x.wheel2, x.wheel3), sn.wheel_ref, sn.phase_wheel
-    c0 = encoder_count(th[0], thr[0], kj, phj[0])
-    c1 = encoder_count(th[1], thr[1], kj, phj[1])
-    c2 = encoder_count(th[2], thr[2], kj, phj[2])
-    th0 = sn.theta0
-    joints = (encoder_angle(c0, th0[0], kj), encoder_angle(c1, th0[1], kj),
-              encoder_angle(c2, th0[2], kj))
-    return joints, (encoder_count(w[0], wr[0], kw, phw[0]) / kw,
-                    encoder_count(w[1], wr[1], kw, phw[1]) / kw,
-                    encoder_count(w[2], wr[2], kw, phw[2]) / kw)
+    joints = (encoder_count(th[0], thr[0], kj, phj[0]), encoder_count(th[1], thr[1], kj, phj[1]),
+              encoder_count(th[2], thr[2], kj, phj[2]))
+    wheels = (encoder_count(w[0], wr[0], kw, phw[0]), encoder_count(w[1], wr[1], kw, phw[1]),
+              encoder_count(w[2], wr[2], kw, phw[2]))
+    if not sn.touch:
+        return Readings(joints, wheels, False, 0.0, 0.0)
+    tp = sn.touch_params
+    Xt, Yt, tt = link_vectors(th, true.L1, true.L2, true.L3)
+    qE = q_WE(q_WC(x), math.cos(x.Phi_C), math.sin(x.Phi_C), fk_local(Xt, Yt, tt))
+    g = contact(qE, x.Phi_C + tt, sn.tables, tp)
+    if not g.ok:
+        return Readings(joints, wheels, False, 0.0, 0.0)
+    c = codes(g.d_e, g.psi, tp, sn.touch_noise[k, 0], sn.touch_noise[k, 1])
+    return Readings(joints, wheels, True, c[0], c[1])
+
+
+@kernel
+def encoder_angles(rd, sn):
+    """Joint angles (the pots' offset plus the joint encoders) and wheel encoder angles, rad,
+    from the Readings ``rd``."""
+    kj, kw = sn.k_joint, sn.k_wheel
+    c, cw, th0 = rd.joint_counts, rd.wheel_counts, sn.theta0
+    joints = (encoder_angle(c[0], th0[0], kj), encoder_angle(c[1], th0[1], kj),
+              encoder_angle(c[2], th0[2], kj))
+    return joints, (cw[0] / kw, cw[1] / kw, cw[2] / kw)
 
 
 @kernel(inline=True)
-def measure(k: int, x, ss, sn, model, true):
-    """What the sensors give the controller at tick ``k``.
+def process(rd, ss, sn, model):
+    """The master's side of the sensors: the Readings ``rd`` turned into the measurement.
 
     Parameters
     ----------
-    k : int
-        Index of the tick (the row of the touch sensor's noise samples).
-    x : State
-        The true plant state.
+    rd : Readings
     ss : SensorState
     sn : Sensing
-    model, true : Robot
-        The controller's model (its wheel geometry and link lengths) and the true
-        robot (the touch sensor's geometry).
+    model : Robot
+        The controller's model (its wheel geometry and link lengths).
 
     Returns
     -------
@@ -80,47 +95,52 @@ def measure(k: int, x, ss, sn, model, true):
         The measured posture (m, m, rad, W), its rate (m/s, m/s, rad/s, W), the
         joint angles (rad) and rates (rad/s); and the sensors' new state.
     """
-    if not sn.hardware:
-        return (q_WC(x), dq_WC(x), theta(x), dtheta(x)), ss
     L, r = model.L, model.r
-    th, w = encoder_angles(x, sn)
+    th, w = encoder_angles(rd, sn)
     dth, jest = rate_estimator_step(ss.joints, th, sn.estimator)
     z, west = rate_estimator_step(ss.wheels, w, sn.estimator)
     wp = ss.wheel_prev
     q = odometry_step(ss.q_WC, (w[0] - wp[0], w[1] - wp[1], w[2] - wp[2]), L, r)
     S, C = wheel_directions(q[2])
     dq = platform_velocity(S, C, z, L, r)
-    if sn.touch:
-        q = touch_correction(q, th, x, sn, k, model, true)
+    if sn.touch and rd.touch_ok:
+        q = touch_correction(q, th, rd, sn, model)
     return (q, dq, th, dth), SensorState(q, w, jest, west)
 
 
+@kernel(inline=True)
+def measure(k: int, x, ss, sn, model, true):
+    """What the sensors give the controller at tick ``k``: :func:`process` of
+    :func:`raw_readings` (hardware sensors), or the true state (ideal sensors).
+
+    ``x`` is the true State, ``ss`` the SensorState, ``sn`` the Sensing, ``model`` and
+    ``true`` the controller's model and the true Robot. Returns as :func:`process`.
+    """
+    if not sn.hardware:
+        return (q_WC(x), dq_WC(x), theta(x), dtheta(x)), ss
+    return process(raw_readings(k, x, sn, true), ss, sn, model)
+
+
 @kernel
-def touch_correction(q_hat, theta_hat, x, sn, k: int, model, true):
+def touch_correction(q_hat, theta_hat, rd, sn, model):
     """The odometric platform pose ``q_hat`` (m, m, rad, W) corrected by the touch sensor.
 
-    The sensor touches the rail with the true robot ``x`` (the true link lengths of
-    ``true``); the controller places it with its own estimate ``q_hat, theta_hat``
-    and link lengths (``model``). Off the rail (the slider beyond its stroke)
-    ``q_hat`` is returned unchanged.
+    ``rd`` holds the touch sensor's ADC codes (taken on the rail: ``rd.touch_ok``); the
+    controller places the sensor with its own estimate ``q_hat, theta_hat`` and link
+    lengths (``model``).
     """
     tables = sn.tables
     tp = sn.touch_params
-    Xt, Yt, tt = link_vectors(theta(x), true.L1, true.L2, true.L3)
-    qE = q_WE(q_WC(x), math.cos(x.Phi_C), math.sin(x.Phi_C), fk_local(Xt, Yt, tt))
-    g = contact(qE, x.Phi_C + tt, tables, tp)
-    if not g.ok:
-        return q_hat
-    rd = readings(g.d_e, g.psi, tp, sn.touch_noise[k, 0], sn.touch_noise[k, 1])
+    dp = values(rd.slider_code, rd.bar_code, tp)     # d_e (m), psi (rad)
     # Where the controller believes E and the sensor's pivot are.
     X, Y, t123 = link_vectors(theta_hat, model.L1, model.L2, model.L3)
     fk = fk_local(X, Y, t123)
     qE_hat = q_WE(q_hat, math.cos(q_hat[2]), math.sin(q_hat[2]), fk)
     phi3 = q_hat[2] + t123
-    s_star = guide_nearest(tables[0], qE_hat[0] + rd[0] * math.cos(phi3),
-                           qE_hat[1] + rd[0] * math.sin(phi3))
+    s_star = guide_nearest(tables[0], qE_hat[0] + dp[0] * math.cos(phi3),
+                           qE_hat[1] + dp[0] * math.sin(phi3))
     xg, yg, hg, kg = guide_point(tables[0], s_star)
-    e = eq47_compensated(rd[0], rd[1], tp.roller_radius, tp.roller_offset, kg)
+    e = eq47_compensated(dp[0], dp[1], tp.roller_radius, tp.roller_offset, kg)
     # The pose of E with these errors relative to the rail point (Eq. 19 inverted) ...
     phi_E = hg - e[2]
     cE, sE = math.cos(phi_E), math.sin(phi_E)

@@ -29,12 +29,12 @@ import math
 import numpy as np
 
 from . import kernel
-from .adc import pot_read
+from .adc import pot_code, pot_value
 from .endeffector import wrap_angle
 from .records import Contact
 
 __all__ = ["GUIDE_EXTENSION", "guide_point", "guide_nearest", "pivot_height", "eq47_arc_bias",
-           "contact", "readings", "eq47", "eq47_compensated"]
+           "contact", "codes", "values", "readings", "eq47", "eq47_compensated"]
 
 #: Length of the straight rail past each end of the path, m (assumption). A finite
 #: length matters: the paper path's last line, continued, passes 11 mm from its start.
@@ -246,17 +246,31 @@ def contact(p_WE, phi3_W: float, tables, tp):
 
 
 @kernel
-def readings(d_e: float, psi: float, tp, n_lin: float, n_rot: float):
-    """Quantised readings ``(d_e, psi)`` (m, rad) as the master unit gets them from its ADC.
+def codes(d_e: float, psi: float, tp, n_lin: float, n_rot: float):
+    """The ADC codes ``(slider, bar)`` of the touch sensor's two potentiometers.
 
-    ``d_e`` and ``psi`` are the true slider displacement and bar angle
+    ``d_e`` and ``psi`` are the true slider displacement (m) and bar angle (rad)
     (:func:`contact`), ``n_lin, n_rot`` standard normal samples for the two pots;
     ``psi`` is unwrapped onto the rotary pot's travel around its centre.
     """
     rot = tp.bar
     centre = rot.x_min + 0.5 * rot.x_span
     psi_u = centre + wrap_angle(psi - centre)
-    return (pot_read(d_e, tp.slider, n_lin), pot_read(psi_u, rot, n_rot))
+    return (pot_code(d_e, tp.slider, n_lin), pot_code(psi_u, rot, n_rot))
+
+
+@kernel
+def values(slider: float, bar: float, tp):
+    """``(d_e, psi)`` (m, rad) as the master reconstructs them from the two ADC codes."""
+    return (pot_value(slider, tp.slider), pot_value(bar, tp.bar))
+
+
+@kernel
+def readings(d_e: float, psi: float, tp, n_lin: float, n_rot: float):
+    """Quantised readings ``(d_e, psi)`` (m, rad) as the master gets them: :func:`codes`,
+    then :func:`values`."""
+    c = codes(d_e, psi, tp, n_lin, n_rot)
+    return values(c[0], c[1], tp)
 
 
 @kernel
