@@ -113,6 +113,54 @@ def _cmd_animate(args) -> int:
     return 0
 
 
+def _realtime_progress(stream):
+    """Live progress of ``omms realtime``: time, the measured errors, period, link errors."""
+    state = {"last": 0.0}
+    tty = stream.isatty()
+
+    def show(master, k):
+        now = time.perf_counter()
+        if now - state["last"] < (0.25 if tty else 2.0) and k != master.n:
+            return
+        state["last"] = now
+        log = master.log
+        kin = log[-1]["kin"]
+        starts = [e["sync"] for e in log[-200:]]
+        periods = [b - a for a, b in zip(starts, starts[1:])]
+        worst = max(periods) * 1e3 if periods else 0.0
+        errs = sum(link.parser.corrupted + link.parser.oversize + link.rejected
+                   for link in master.links.values())
+        msg = (f"t {k * master.T:7.2f} s  e1 {kin.e_o[0] * 1e3:7.3f} e2 {kin.e_o[1] * 1e3:7.3f} mm"
+               f"  e4 {kin.e[0] * 1e3:7.3f} mm  period max {worst:5.2f} ms  missing "
+               f"{master.missing['status'] + master.missing['report']}  link errors {errs}")
+        stream.write(("\r" + msg) if tty else (msg + "\n"))
+        stream.flush()
+    return show
+
+
+def _cmd_realtime(args) -> int:
+    from . import scenario as sc
+    from .system.realtime import run_realtime
+
+    scen = sc.load(args.scenario, list(args.set or []))
+    out = args.out or os.path.join("runs", f"{scen.name}_realtime")
+    print(f"omms: real-time run of '{scen.name}' (robot: {args.robot}, speed {args.speed:g})"
+          f" -> {out}", file=sys.stderr)
+    summary = run_realtime(scen, out, duration=args.duration, speed=args.speed,
+                           faults=args.faults or "", robot=args.robot,
+                           figures=not args.no_figures,
+                           progress=None if args.quiet else _realtime_progress(sys.stderr))
+    if not args.quiet and sys.stderr.isatty():
+        sys.stderr.write("\n")
+    tm = summary["timing"]
+    p = tm["period_s"]
+    print(f"omms: {summary['status']}; {tm['ticks']} ticks; period p50 {p['p50'] * 1e3:.2f} ms, "
+          f"p99 {p['p99'] * 1e3:.2f} ms, max {p['max'] * 1e3:.2f} ms; missed deadlines "
+          f"{tm['missed_deadlines']}; watchdog trips {tm['watchdog_trips']}", file=sys.stderr)
+    print(out)
+    return 0 if summary["status"] == "completed" else 1
+
+
 def _cmd_scenarios(args) -> int:
     from . import scenario as sc
     names = sc.builtin_names()
@@ -171,6 +219,24 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument("--fps", type=float, default=10.0, help="frames per second")
     an.add_argument("--format", default="gif", help="gif or mp4 (mp4 needs imageio-ffmpeg)")
     an.set_defaults(func=_cmd_animate)
+    rt = sub.add_parser("realtime", help="run a scenario on the control system of Section "
+                        "4.4 in real time: master, slave firmware, robot, serial links")
+    rt.add_argument("scenario", nargs="?", default="realistic",
+                    help="built-in scenario name or TOML file (default: realistic)")
+    rt.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a value")
+    rt.add_argument("--duration", type=float, metavar="S",
+                    help="simulated time in s (default: the path's duration)")
+    rt.add_argument("--robot", default="sim", choices=("sim", "twin"),
+                    help="the robot's plant: the analytic plant or the MuJoCo twin (default: sim)")
+    rt.add_argument("--speed", type=float, default=1.0, metavar="X",
+                    help="run X times faster than real time (default: 1)")
+    rt.add_argument("--faults", metavar="SPEC", help="faults to inject, e.g. "
+                    "loss=0.05,corrupt=1e-4,latency=0.002,jitter=0.001,cut_at=5,"
+                    "slave_reset=3@4,master_stall=4@0.2,sensor_stop=6 (docs/control-system.md)")
+    rt.add_argument("--out", metavar="DIR", help="output folder (default: runs/NAME_realtime)")
+    rt.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    rt.add_argument("--quiet", action="store_true", help="no live progress")
+    rt.set_defaults(func=_cmd_realtime)
     ls = sub.add_parser("scenarios", help="list the built-in scenarios")
     ls.set_defaults(func=_cmd_scenarios)
     show = sub.add_parser("show", help="print a scenario, fully resolved, as TOML")

@@ -29,7 +29,8 @@ from .params import RobotParams
 from .sensors.touch import draw_touch_noise, touch_tables
 
 __all__ = ["robot_record", "disturbance_record", "gains_record", "options_record",
-           "controller_record", "initial_state", "sensing_records", "servo_record",
+           "controller_record", "initial_state", "startup_pot_codes", "sensing_records",
+           "servo_record",
            "initial_law_state", "initial_loop_state", "run_records"]
 
 _ZERO3 = (0.0, 0.0, 0.0)
@@ -101,6 +102,20 @@ def initial_state(scenario) -> State:
                  0.0)
 
 
+def startup_pot_codes(scenario, x0: State, rng: np.random.Generator) -> np.ndarray:
+    """The joints' potentiometer ADC codes at power-up, ``(pot_startup_samples, 3)``.
+
+    The robot at rest in ``x0``; the noise of each reading drawn from ``rng``. Their mean
+    value is the absolute offset of the joint encoders (:func:`sensing_records`).
+    """
+    spec = scenario.sensors
+    chans = spec.joint.pot_channels()
+    noise = rng.standard_normal(size=(spec.pot_startup_samples, 3))
+    th = (x0.theta1, x0.theta2, x0.theta3)
+    return np.array([[adc.pot_code(th[i], chans[i], noise[r, i]) for i in range(3)]
+                     for r in range(spec.pot_startup_samples)])
+
+
 def sensing_records(scenario, x0: State, n_samples: int, rng: np.random.Generator):
     """``(Sensing, SensorState)`` for plant state ``x0`` at power-up and a run of ``n_samples``.
 
@@ -120,9 +135,8 @@ def sensing_records(scenario, x0: State, n_samples: int, rng: np.random.Generato
     theta0 = ph_j = ph_w = _ZERO3
     if hardware:
         chans = js.pot_channels()
-        noise = rng.standard_normal(size=(spec.pot_startup_samples, 3))
-        reads = np.array([[adc.pot_read(th[i], chans[i], noise[r, i]) for i in range(3)]
-                          for r in range(spec.pot_startup_samples)])
+        codes = startup_pot_codes(scenario, x0, rng)
+        reads = np.array([[adc.pot_value(c[i], chans[i]) for i in range(3)] for c in codes])
         theta0 = _f3(np.mean(reads, axis=0))
         ph_j = _f3(rng.random(3))
         ph_w = _f3(rng.random(3))

@@ -12,7 +12,7 @@ from .analysis import claims, metrics
 from .scenario import Scenario, dumps
 from .simulation import SimulationResult, run_steps, simulate
 
-__all__ = ["summarize", "write_run", "claims_markdown", "EXTRAS"]
+__all__ = ["summarize", "write_run", "write_result", "claims_markdown", "EXTRAS"]
 
 
 def _twin_extras(result, out: str, figures: bool, summary: dict) -> None:
@@ -85,19 +85,28 @@ def claims_markdown(summary: dict) -> str:
 
 
 def write_run(scenario: Scenario, out: str, figures: bool = True, progress=None) -> dict:
-    """Simulate ``scenario`` and write ``scenario.toml``, ``timeseries.csv``,
-    ``summary.json``, ``claims.md`` and (optionally) ``figures/*.png`` into folder ``out``,
-    and what :data:`EXTRAS` adds for the scenario's plant: on the twin
-    (``plant = "mujoco"``) ``experiment.md`` and Figs. 30-38, the twin against the
-    analytic model (omms.experiment).
+    """Simulate ``scenario`` and write its run folder ``out`` (:func:`write_result`).
 
+    ``scenario.toml`` first, so that a run that fails leaves the scenario that failed.
     Returns the summary dict.
     """
     run_steps(scenario)  # a run that cannot be done fails before anything is written
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, "scenario.toml"), "w") as fh:
         fh.write(dumps(scenario))
-    result = simulate(scenario, progress=progress)
+    return write_result(simulate(scenario, progress=progress), out, figures)
+
+
+def write_result(result: SimulationResult, out: str, figures: bool = True) -> dict:
+    """Write a run's ``scenario.toml``, ``timeseries.csv``, ``summary.json``, ``claims.md`` and
+    (optionally) ``figures/*.png`` into folder ``out``, and what :data:`EXTRAS` adds for its
+    plant: on the twin (``plant = "mujoco"``) ``experiment.md`` and Figs. 30-38, the twin
+    against the analytic model (omms.experiment). Returns the summary dict.
+    """
+    scenario = result.scenario
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, "scenario.toml"), "w") as fh:
+        fh.write(dumps(scenario))
     result.to_csv(os.path.join(out, "timeseries.csv"))
     summary = summarize(result)
     if figures:
@@ -105,16 +114,13 @@ def write_run(scenario: Scenario, out: str, figures: bool = True, progress=None)
         t0 = time.perf_counter()
         summary["figures"] = make_figures(result, os.path.join(out, "figures"))
         summary["figures_wall_time_s"] = round(time.perf_counter() - t0, 3)
+    extras = EXTRAS.get(scenario.plant)
+    if extras is not None:
+        extras(result, out, figures, summary)
     with open(os.path.join(out, "summary.json"), "w") as fh:
         json.dump(summary, fh, indent=2, allow_nan=True)
         fh.write("\n")
     with open(os.path.join(out, "claims.md"), "w") as fh:
         fh.write(f"# Claims of Section 5.1: scenario '{scenario.name}', seed {scenario.seed}\n\n")
         fh.write(claims_markdown(summary))
-    extras = EXTRAS.get(scenario.plant)
-    if extras is not None:
-        extras(result, out, figures, summary)
-        with open(os.path.join(out, "summary.json"), "w") as fh:
-            json.dump(summary, fh, indent=2, allow_nan=True)
-            fh.write("\n")
     return summary

@@ -95,6 +95,31 @@ class TwinPlant:
             # about the vertical; this cancels the platform's share.
             self._xfrc[self._platform, 5] = self._ctrl[3]
 
+    def hold(self, cmd, t: float, first: int, steps: int, dist) -> bool:
+        """Hold the Command ``cmd`` for ``steps`` MuJoCo steps, the arm disturbance acting.
+
+        The steps are numbers ``first .. first + steps - 1`` from time ``t`` (s): step i
+        starts at ``t + i h``. ``dist`` is the run's Disturbance record. Returns False if
+        MuJoCo found the accelerations non-finite (it then resets its state and warns; later
+        steps cannot bring the run back, so one look at the end is enough).
+        """
+        m, d = self.model, self.data
+        h, qfrc, step = m.opt.timestep, self._qfrc, self._mj.mj_step
+        d0, d1, d2 = self._arm_v
+        warning = d.warning[self._mj.mjtWarning.mjWARN_BADQACC]
+        before = warning.number
+        self._command(cmd)
+        for i in range(first, first + steps):
+            # The kernel run as Python: cheaper here than a call into compiled code.
+            taud = arm_disturbance(t + i * h, dist)
+            qfrc[d0], qfrc[d1], qfrc[d2] = -taud[0], -taud[1], -taud[2]
+            step(m, d)
+        return warning.number == before
+
+    def finite(self) -> bool:
+        """Whether the twin's positions are all finite."""
+        return bool(np.all(np.isfinite(self._qpos)))
+
     def advance(self, k: int, x: State, cmd, st: LoopState, run):
         """The twin over period ``k`` with ``cmd`` held (and the slaves between): the loop's
         ``plant`` slot, as omms.kernels.loop.advance. Returns ``(State, LoopState, Status)``.
@@ -102,33 +127,19 @@ class TwinPlant:
         DIVERGED if MuJoCo found the accelerations non-finite (it then resets its state
         by itself) or the positions turned non-finite.
         """
-        m, d, mj = self.model, self.data, self._mj
         substep = self._K.slaves.substep
-        t, h = run.tk[k], m.opt.timestep
-        sv, dist = run.servo, run.plant.disturbance
+        t, sv, dist = run.tk[k], run.servo, run.plant.disturbance
         ns = sv.slaves.steps if sv.slaves.on else 1
         servo, applied = st.servo, st.applied
-        bad = mj.mjtWarning.mjWARN_BADQACC
-        before = d.warning[bad].number
-        qfrc, stride, step = self._qfrc, self._stride, mj.mj_step
-        d0, d1, d2 = self._arm_v
-        warning = d.warning[bad]
+        stride = self._stride
         for j in range(ns):
             if j > 0:
                 x = self.state()
             cj, servo, applied = substep(j, x, cmd, servo, applied, sv)
-            self._command(cj)
-            for i in range(stride):
-                # The kernel run as Python: cheaper here than a call into compiled code.
-                taud = arm_disturbance(t + (j * stride + i) * h, dist)
-                qfrc[d0], qfrc[d1], qfrc[d2] = -taud[0], -taud[1], -taud[2]
-                step(m, d)
-            # MuJoCo resets a state whose accelerations turn non-finite and warns; later
-            # steps of the period cannot bring the run back, so looking once is enough.
-            if warning.number > before:
+            if not self.hold(cj, t, j * stride, stride, dist):
                 return x, LoopState(st.law, st.sensors, servo, st.held, applied), \
                     Status.DIVERGED
         st = LoopState(st.law, st.sensors, servo, st.held, applied)
-        if not np.all(np.isfinite(self._qpos)):
+        if not self.finite():
             return x, st, Status.DIVERGED
         return self.state(), st, Status.RUNNING

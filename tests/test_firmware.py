@@ -1,0 +1,582 @@
+"""The slave firmware in C (omms.system.firmware, src/omms/system/firmware/): CRC, frames,
+the servo against the Python slave model, the watchdog, the limit, a fuzzed parser and
+the POSIX bench shell on a pseudo-terminal."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import random
+import select
+import signal
+import struct
+import subprocess
+import sys
+import time
+import tty
+from pathlib import Path
+
+import pytest
+
+from omms.config import ConfigError
+from omms.kernels import slaves as model
+from omms.kernels.adc import encoder_count
+from omms.kernels.platform import wheel_directions, wheel_matrix
+from omms.kernels.records import (Command, Limits, Servo, ServoState, Setpoints, SlaveParams,
+                                  SlaveState, State)
+from omms.system import firmware as fw
+from omms.system import protocol as pr
+
+try:
+    fw.library()
+except ConfigError as exc:  # pragma: no cover - only without a C compiler
+    if "no C compiler" in str(exc):
+        pytest.skip(str(exc), allow_module_level=True)
+    raise
+
+DT = 0.01 / 10                      # the slave period of omms.pack.servo_record (T / steps)
+K_JOINT = 2000 * 144 / (2 * math.pi)  # counts/rad (omms.sensors.joints: 500 lines x4, 144:1)
+K_WHEEL = 2000 * 71 / (2 * math.pi)   # 500 lines x4, 71:1
+SAFE_NOSP = pr.FLAG_SAFE | pr.FLAG_NO_SETPOINT
+
+
+def f32(x: float) -> float:
+    """``x`` as the wire carries it (IEEE-754 binary32)."""
+    return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+def replies(slave) -> list:
+    """The frames the slave has pending, parsed by the Python side (all CRCs good)."""
+    p = pr.Parser()
+    out = p.feed(slave.tx())
+    assert p.corrupted == 0 and p.oversize == 0
+    return out
+
+
+def send(slave, addr, mtype, *values, seq=0):
+    slave.rx(pr.encode(addr, mtype, seq, pr.pack(mtype, *values)))
+
+
+def status(slave, seq=0) -> tuple:
+    send(slave, slave_addr(slave), pr.SYNC, 1234, seq=seq)
+    (f,) = replies(slave)
+    assert f.type == pr.STATUS and f.addr == slave_addr(slave)
+    fields = pr.unpack(pr.STATUS, f.payload)
+    assert fields[6] == 1234 & 0xFF          # the SYNC's tick, its low byte, echoed
+    return fields[:6]
+
+
+def slave_addr(slave) -> int:
+    return int(slave._s.config.address)
+
+
+# --------------------------------------------------------------------------- CRC
+
+
+def test_crc_check_value_and_random_buffers():
+    assert pr.crc16(b"123456789") == 0x29B1
+    assert fw.crc16(b"123456789") == 0x29B1
+    assert fw.crc16(b"") == pr.crc16(b"") == 0xFFFF
+    rng = random.Random(10)
+    for _ in range(300):
+        buf = rng.randbytes(rng.randrange(0, 80))
+        assert fw.crc16(buf) == pr.crc16(buf)
+
+
+# --------------------------------------------------------------------------- frames
+
+
+def test_hello_gives_hello_ack_with_version_and_kind():
+    wheel = fw.CSlave(0x02, "wheel", K_WHEEL, DT)
+    joint = fw.CSlave(0x05, "joint", K_JOINT, DT, gain=0.05)
+    hello = pr.encode(pr.BROADCAST, pr.HELLO, 7, pr.pack(pr.HELLO, pr.VERSION))
+    for s, addr, kind in ((wheel, 0x02, 0), (joint, 0x05, 1)):
+        s.rx(hello)
+        (f,) = replies(s)
+        assert (f.addr, f.type, f.seq) == (addr, pr.HELLO_ACK, 0)
+        assert pr.unpack(pr.HELLO_ACK, f.payload) == (1, kind)
+    # Addressed to it: answered, with the slave's own next seq; byte by byte the same.
+    for b in pr.encode(0x02, pr.HELLO, 8, pr.pack(pr.HELLO, 1)):
+        wheel.rx(bytes([b]))
+    (f,) = replies(wheel)
+    assert (f.addr, f.type, f.seq) == (0x02, pr.HELLO_ACK, 1)
+    # Another device's: not answered.
+    wheel.rx(pr.encode(0x03, pr.HELLO, 9, pr.pack(pr.HELLO, 1)))
+    assert wheel.tx() == b"" and wheel.not_for_me == 1
+    assert wheel.frames_ok == 3 and wheel.bad_frames == 0
+
+
+def test_hello_of_another_version_gives_error_version():
+    s = fw.CSlave(0x01, "wheel", K_WHEEL, DT)
+    send(s, pr.BROADCAST, pr.HELLO, 2)
+    (f,) = replies(s)
+    assert f.type == pr.ERROR and pr.unpack(pr.ERROR, f.payload) == (pr.ERR_VERSION, 2)
+    assert s.rejected == 1 and s.bad_frames == 1
+
+
+def test_sync_gives_status():
+    s = fw.CSlave(0x04, "joint", K_JOINT, DT, gain=0.05)
+    # At power-up: count 0, nothing output, held at 0, no set-point.
+    assert status(s) == (0, 0.0, SAFE_NOSP, 0, 0, 0)
+    for c in (5, 9, -77):
+        s.step(c)
+    send(s, 0x04, pr.SETPOINT, 1.5, 0.0, 0.0, seq=42)
+    assert status(s) == (-77, 0.0, 0, 42, 0, 0)   # the set-point taken, not yet stepped
+    for c in (-70, -60, -50, -40):
+        assert s.step(c) == 1.5          # kp = ki = 0: the feed-forward passes through
+    count, mean, flags, sp_seq, bad, trips = status(s)
+    assert (count, mean, flags, sp_seq, bad, trips) == (-40, 1.5, 0, 42, 0, 0)
+    assert s.rate == 0.0 and s.slope == 0.0 and s.ff == 1.5
+    # The mean restarts at each SYNC; a SYNC broadcast is answered too.
+    s.step(-30)
+    s.rx(pr.encode(pr.BROADCAST, pr.SYNC, 3, pr.pack(pr.SYNC, 99)))
+    (f,) = replies(s)
+    assert pr.unpack(pr.STATUS, f.payload)[:2] == (-30, 1.5)
+    assert pr.unpack(pr.STATUS, f.payload)[6] == 99
+    assert f.seq == 3                    # the slave's own count: its 4th frame
+
+
+def test_rejected_frames_are_counted_and_answered():
+    s = fw.CSlave(0x03, "wheel", K_WHEEL, DT)
+    cases = [(pr.SETPOINT, bytes(11), (pr.ERR_LENGTH, pr.SETPOINT)),
+             (pr.SYNC, bytes(3), (pr.ERR_LENGTH, pr.SYNC)),
+             (pr.RESET, b"\x00", (pr.ERR_LENGTH, pr.RESET)),
+             (pr.HELLO, b"", (pr.ERR_LENGTH, pr.HELLO)),
+             (0x55, b"abc", (pr.ERR_TYPE, 0x55)),
+             (pr.SENSOR_REQUEST, b"\x01", (pr.ERR_TYPE, pr.SENSOR_REQUEST))]
+    for i, (mtype, payload, err) in enumerate(cases):
+        s.rx(pr.encode(0x03, mtype, i, payload))
+        (f,) = replies(s)
+        assert f.type == pr.ERROR and pr.unpack(pr.ERROR, f.payload) == err
+        assert s.rejected == i + 1
+    # A non-finite set-point is rejected, not taken, and not answered (no ERROR code).
+    s.rx(pr.encode(0x03, pr.SETPOINT, 9, pr.pack(pr.SETPOINT, 1.0, math.nan, 0.0)))
+    assert s.tx() == b"" and s.rejected == len(cases) + 1 and not s.has_setpoint
+    # Device-to-master frames (another slave's, or an echo) and the board's broadcasts are
+    # nobody's business here: counted, never answered.
+    for mtype, payload in ((pr.STATUS, bytes(15)), (pr.HELLO_ACK, b"\x01\x00"),
+                           (pr.ERROR, b"\x03\x55"), (pr.SENSOR_REPORT, bytes(15))):
+        s.rx(pr.encode(0x03, mtype, 0, payload))
+    s.rx(pr.encode(pr.BROADCAST, pr.SENSOR_REQUEST, 0, b"\x01"))
+    assert s.tx() == b"" and s.not_for_me == 5
+    assert s.bad_frames == len(cases) + 1 == s.rejected
+    assert status(s)[4] == len(cases) + 1
+
+
+# --------------------------------------------------------------------------- against the model
+
+
+def _servo_record() -> Servo:
+    """A run's Servo as omms.pack.servo_record builds it: the default gains, no limits."""
+    params = SlaveParams(True, 10, True, (100.0, 100.0, 100.0), (2000.0, 2000.0, 2000.0),
+                         (1.0, 1.0, 1.0), (20.0, 20.0, 20.0), (0.21, 0.083, 0.0061))
+    return Servo(params, Limits(0.0, (0.0, 0.0, 0.0), False), True, K_JOINT, K_WHEEL,
+                 (0.1, -0.4, 0.7), (0.37, 0.51, 0.93), (1.2, -2.1, 0.4), (0.63, 0.05, 0.88),
+                 0.2, 0.05, DT)
+
+
+def _angles(t: float):
+    """A smooth trajectory of the three joints and the three wheels (rad)."""
+    th = (0.1 + 0.3 * math.sin(2.1 * t) + 0.2 * t, -0.4 + 0.5 * math.sin(3.3 * t + 1.0),
+          0.7 - 0.25 * t + 0.1 * math.cos(5.0 * t))
+    wh = (1.2 + 6.0 * t + 0.5 * math.sin(4.0 * t), -2.1 - 3.0 * t + 0.8 * math.sin(2.5 * t),
+          0.4 + 9.0 * t * t)
+    return th, wh
+
+
+def _state(t: float) -> State:
+    th, wh = _angles(t)
+    return State(0.0, 0.0, 0.0, *th, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *wh)
+
+
+def _master(k: int, tk: float):
+    """The master's command, set-points and heading at tick ``k`` (doubles)."""
+    ff = Command((3.0 + math.sin(tk), -2.0 + 0.5 * k / 7, 0.7 * math.cos(3 * tk)),
+                 (0.3 * math.sin(2 * tk), -0.12 + 0.01 * k, 0.05 * math.cos(tk)))
+    d = 0.02 * math.sin(11 * tk)     # something for the servo to correct
+    sp = Setpoints((0.63 * math.cos(2.1 * tk) + 0.2 + d, 1.65 * math.cos(3.3 * tk + 1.0) - d,
+                    -0.25 - 0.5 * math.sin(5.0 * tk)),
+                   (-1.3 * math.sin(2.1 * tk), -5.4 * math.sin(3.3 * tk + 1.0),
+                    -2.5 * math.cos(5.0 * tk)),
+                   (0.3 * math.cos(tk) + d, 0.2 * math.sin(tk), 0.4 - 0.3 * tk),
+                   (-0.3 * math.sin(tk), 0.2 * math.cos(tk), -0.3))
+    return ff, sp, 0.3 + 0.4 * tk
+
+
+def _wheel_setpoint(i: int, phi: float, L: float, r: float, dq, ddq):
+    """The master's set-point of wheel i: row i of H^-1(phi) . dq / r, and of ddq."""
+    S, C = wheel_directions(phi)
+    B = wheel_matrix(S, C, L)
+    row = B[3 * i:3 * i + 3]
+    return ((row[0] * dq[0] + row[1] * dq[1] + row[2] * dq[2]) / r,
+            (row[0] * ddq[0] + row[1] * ddq[1] + row[2] * ddq[2]) / r,
+            (abs(row[0]) * abs(dq[0]) + abs(row[1]) * abs(dq[1]) + abs(row[2]) * abs(dq[2])) / r,
+            (abs(row[0]) * abs(ddq[0]) + abs(row[1]) * abs(ddq[1])
+             + abs(row[2]) * abs(ddq[2])) / r)
+
+
+def test_c_slaves_agree_with_the_python_slave_model():
+    """Six C slaves on one bus against omms.kernels.slaves.servo, 20 ticks x 10 samples.
+
+    Tolerances:
+
+    * joints, with the model given the set-points as the wire carries them (float32):
+      **bit for bit** (difference 0). The C evaluates the joint branch's operations in
+      the same order in IEEE double, without contraction (-ffp-contract=off).
+    * every channel, with the model given the master's doubles: the error bound that the
+      float32 rounding of feed-forward, rate and slope (2^-24 relative each) and a few
+      double roundings (8 x 2^-53 relative, for the wheels' per-wheel set-point, computed
+      from the platform velocity before the ramp in the model and after it in the C)
+      propagate through e, I and the output, step by step (the bound is accumulated
+      along the run, as the integral is).
+    """
+    sv = _servo_record()
+    p = sv.slaves
+    cs = [fw.CSlave(**fw.slave_config(sv, ch)) for ch in range(6)]
+    for ch, s in enumerate(cs):
+        assert s.watchdog_steps == 50
+    zero = (0.0, 0.0, 0.0)
+    st_wire = st_master = SlaveState(zero, zero, zero, zero, False)
+    u32, u64 = 2.0 ** -24, 8 * 2.0 ** -53
+    dI = [0.0] * 6                      # the bound on |I_c - I_model|, accumulated
+    worst = [0.0] * 6                   # max |out_c - out_model| (master's doubles)
+    worst_ratio = 0.0
+    worst_I = 0.0
+    exact_joint = 0.0
+    seq = 0
+    for k in range(20):
+        tk = k * 10 * DT
+        ff, sp, phi = _master(k, tk)
+        # The master's six SETPOINTs, on one bus that every slave hears.
+        wire, mag = [], []
+        for i in range(3):
+            rate, slope, mr, ms = _wheel_setpoint(i, phi, sv.L, sv.r, sp.dq_WC, sp.ddq_WC)
+            wire.append((ff.u[i], rate, slope))
+            mag.append((mr, ms))
+        for i in range(3):
+            wire.append((ff.tau[i], sp.dtheta[i], sp.ddtheta[i]))
+            mag.append((abs(sp.dtheta[i]), abs(sp.ddtheta[i])))
+        bus = b"".join(pr.encode(ch + 1, pr.SETPOINT, seq + ch, pr.pack(pr.SETPOINT, *wire[ch]))
+                       for ch in range(6))
+        seq += 6
+        for s in cs:
+            s.rx(bus)
+        w32 = [tuple(f32(v) for v in w) for w in wire]
+        ff_wire = Command(tuple(w32[i][0] for i in range(3)),
+                          tuple(w32[3 + i][0] for i in range(3)))
+        sp_wire = Setpoints(tuple(w32[3 + i][1] for i in range(3)),
+                            tuple(w32[3 + i][2] for i in range(3)), sp.dq_WC, sp.ddq_WC)
+        for j in range(10):
+            t = (k * 10 + j) * DT
+            x = _state(t)
+            th, wh = _angles(t)
+            counts = [encoder_count(wh[i], sv.wheel_ref[i], sv.k_wheel, sv.phase_wheel[i])
+                      for i in range(3)]
+            counts += [encoder_count(th[i], sv.theta_ref[i], sv.k_joint, sv.phase_joint[i])
+                       for i in range(3)]
+            out_c = [s.step(int(c)) for s, c in zip(cs, counts)]
+            cmd_w, ss_w = model.servo(j, x, ServoState(st_wire, ff_wire, sp_wire, phi), sv)
+            cmd_m, ss_m = model.servo(j, x, ServoState(st_master, ff, sp, phi), sv)
+            st_wire, st_master = ss_w.slaves, ss_m.slaves
+            out_w = list(cmd_w.u) + list(cmd_w.tau)
+            out_m = list(cmd_m.u) + list(cmd_m.tau)
+            I_w = list(st_wire.I_wheel) + list(st_wire.I_joint)
+            I_m = list(st_master.I_wheel) + list(st_master.I_joint)
+            s_ramp = j * DT
+            for ch in range(6):
+                c = cs[ch]
+                if ch >= 3:   # joints: the same bits as the model on the wire's set-point
+                    assert out_c[ch] == out_w[ch], (k, j, ch, out_c[ch], out_w[ch])
+                    assert c.integral == I_w[ch]
+                    exact_joint = max(exact_joint, abs(out_c[ch] - out_w[ch]))
+                i = ch % 3
+                kp = p.wheel_kp[i] if ch < 3 else p.joint_kp[i]
+                ki = p.wheel_ki[i] if ch < 3 else p.joint_ki[i]
+                gain = 1.0 if ch < 3 else p.J[i]
+                mr, ms = mag[ch]
+                de = (u32 * (abs(wire[ch][1]) + abs(wire[ch][2]) * s_ramp)
+                      + u64 * (mr + ms * s_ramp + abs(c.measured)))
+                dI[ch] += de * DT + u64 * abs(c.integral)
+                bound = (u32 * abs(wire[ch][0]) + abs(gain) * (kp * de + ki * dI[ch])
+                         + 2 * u64 * (abs(wire[ch][0]) + abs(gain) * (kp * abs(c.error)
+                                                                      + ki * abs(c.integral))))
+                diff = abs(out_c[ch] - out_m[ch])
+                assert diff <= bound, (k, j, ch, diff, bound)
+                assert abs(c.integral - I_m[ch]) <= dI[ch]
+                worst[ch] = max(worst[ch], diff)
+                worst_ratio = max(worst_ratio, diff / bound)
+                worst_I = max(worst_I, abs(c.integral - I_m[ch]))
+    # The run did something: the servos were correcting, with a ramp.
+    assert all(abs(s.integral) > 1e-5 for s in cs)
+    assert exact_joint == 0.0
+    print(f"\nC vs Python model (master's doubles): worst |d out| per channel "
+          f"{['%.2e' % w for w in worst]}, worst |d I| {worst_I:.2e}, "
+          f"worst diff/bound {worst_ratio:.3f}")
+
+
+# --------------------------------------------------------------------------- watchdog, limit
+
+
+def test_watchdog_safe_state_and_reset():
+    s = fw.CSlave(0x06, "joint", K_JOINT, DT, kp=50.0, ki=500.0, gain=0.01, watchdog=0.05)
+    assert s.watchdog_steps == 50
+    # Regular service: a SETPOINT every 10 samples never trips it.
+    for k in range(30):
+        send(s, 0x06, pr.SETPOINT, 0.25, 0.1, 0.0, seq=k)
+        for _ in range(10):
+            s.step(0)
+    assert s.watchdog_trips == 0 and not s.safe and s.integral != 0.0
+    # The link dies after one more SETPOINT: samples 0..49 are served, sample 50
+    # (50 ms after the SETPOINT's first sample) and every one after it output exactly 0.
+    send(s, 0x06, pr.SETPOINT, 1.0, 0.0, 0.0, seq=77)
+    outs = [s.step(0) for _ in range(80)]
+    assert all(o != 0.0 for o in outs[:50])
+    assert outs[50:] == [0.0] * 30
+    assert s.safe and s.integral == 0.0 and s.watchdog_trips == 1
+    count, mean, flags, sp_seq, bad, trips = status(s)
+    assert flags == pr.FLAG_WATCHDOG | pr.FLAG_SAFE and trips == 1 and sp_seq == 77
+    # Safe: SETPOINTs are ignored until RESET.
+    send(s, 0x06, pr.SETPOINT, 2.0, 0.0, 0.0, seq=78)
+    assert s.step(0) == 0.0 and s.ignored == 1 and s.ff == 1.0
+    assert status(s)[2:4] == (pr.FLAG_WATCHDOG | pr.FLAG_SAFE, 77)
+    # RESET leaves the safe state; the output stays 0 until the next SETPOINT.
+    send(s, 0x06, pr.RESET)
+    assert s.tx() == b"" and not s.safe and not s.has_setpoint
+    assert s.step(0) == 0.0 and s.integral == 0.0 and s.ff == 0.0
+    assert status(s)[2] == SAFE_NOSP
+    send(s, 0x06, pr.SETPOINT, 2.0, 0.0, 0.0, seq=79)
+    assert s.step(0) == 2.0
+    assert status(s)[2:] == (0, 79, 0, 1)
+    # A watchdog that is not a whole number of samples trips at the next sample; 0: none.
+    assert fw.CSlave(1, 0, 1.0, DT, watchdog=0.0505).watchdog_steps == 51
+    assert fw.CSlave(1, 0, 1.0, DT, watchdog=0.0).watchdog_steps == 0
+
+
+def test_limit_clips_and_flags():
+    s = fw.CSlave(0x01, "wheel", K_WHEEL, DT, limit=2.0)
+    send(s, 0x01, pr.SETPOINT, 5.0, 0.0, 0.0)
+    assert [s.step(0) for _ in range(4)] == [2.0] * 4
+    _, mean, flags, *_ = status(s)
+    assert mean == 2.0 and flags == pr.FLAG_CLIPPED
+    send(s, 0x01, pr.SETPOINT, -5.0, 0.0, 0.0)
+    assert s.step(0) == -2.0
+    assert status(s)[2] == pr.FLAG_CLIPPED
+    send(s, 0x01, pr.SETPOINT, 1.5, 0.0, 0.0)
+    assert s.step(0) == 1.5
+    assert status(s)[1:3] == (1.5, 0)    # CLIPPED is per SYNC period
+
+
+# --------------------------------------------------------------------------- fuzz
+
+_FUZZ_ADDR = 0x02
+_FUZZ_RUNNER = r"""
+import json, random, sys
+from omms.system import firmware as fw
+data = open(sys.argv[1], "rb").read()
+rng = random.Random(int(sys.argv[2]))
+s = fw.CSlave(%d, "wheel", 1000.0, 0.001, kp=1.0, ki=20.0, watchdog=0.0)
+out = []
+i = 0
+while i < len(data):
+    n = rng.choice((1, 1, 2, 3, 7, 16, 39, 64, 200))
+    s.rx(data[i:i + n])
+    i += n
+    s.step(i)
+    out.append(s.tx())
+json.dump({"counters": s.counters(), "tx": b"".join(out).hex()}, sys.stdout)
+""" % _FUZZ_ADDR
+
+
+def _fuzz_stream(rng: random.Random):
+    """Random bytes and frames, valid, mutated and misaddressed; the intact frames."""
+    def valid():
+        addr = rng.choice((_FUZZ_ADDR, pr.BROADCAST, 0x01, 0x05, pr.BOARD))
+        mtype = rng.choice((pr.HELLO, pr.SYNC, pr.SETPOINT, pr.RESET, pr.STATUS, 0x42))
+        n = {pr.HELLO: 1, pr.SYNC: 4, pr.SETPOINT: 12, pr.RESET: 0, pr.STATUS: 15}.get(mtype, 3)
+        if rng.random() < 0.1:
+            n = rng.randrange(0, 33)          # a wrong length, mostly
+        payload = rng.randbytes(n)
+        if mtype == pr.HELLO and n == 1 and rng.random() < 0.8:
+            payload = b"\x01"
+        if mtype == pr.SETPOINT and n == 12 and rng.random() < 0.9:
+            payload = pr.pack(pr.SETPOINT, *(rng.uniform(-5, 5) for _ in range(3)))
+        return pr.encode(addr, mtype, rng.randrange(256), payload)
+
+    parts, intact = [], []
+    garbage = 0
+    while garbage < 200_000:
+        r = rng.random()
+        if r < 0.1:
+            g = rng.randbytes(rng.randrange(0, 300))
+            if rng.random() < 0.2:   # start bytes thick on the ground
+                g = bytes(pr.START if rng.random() < 0.3 else b for b in g)
+            parts.append(g)
+            garbage += len(g)
+        elif r < 0.55:
+            f = valid()
+            parts.append(f)
+            intact.append(f)
+        else:
+            orig = valid()
+            f = bytearray(orig)
+            m = rng.randrange(4)
+            if m == 0:                       # bit flips
+                for _ in range(rng.randrange(1, 4)):
+                    f[rng.randrange(1, len(f))] ^= 1 << rng.randrange(8)
+            elif m == 1:                     # truncated
+                f = f[:rng.randrange(1, len(f))]
+            elif m == 2:                     # duplicated start bytes: the frame survives
+                f = bytearray([pr.START] * rng.randrange(1, 4)) + f
+                intact.append(orig)
+            else:                            # an oversize length
+                f[3] = rng.randrange(pr.MAX_PAYLOAD + 1, 256)
+            parts.append(bytes(f))
+    return b"".join(parts), intact
+
+
+def _expected(frames):
+    """What the slave must make of the frames that pass the CRC (docs/protocol.md)."""
+    e = {"rejected": 0, "not_for_me": 0, "hello": 0, "sync": 0, "errors": 0}
+    lengths = {pr.HELLO: 1, pr.SYNC: 4, pr.SETPOINT: 12, pr.RESET: 0}
+    for f in frames:
+        if f.addr not in (_FUZZ_ADDR, pr.BROADCAST) or f.type in (
+                pr.HELLO_ACK, pr.STATUS, pr.SENSOR_REPORT, pr.ERROR) or (
+                f.type == pr.SENSOR_REQUEST and f.addr == pr.BROADCAST):
+            e["not_for_me"] += 1
+        elif f.type not in lengths or len(f.payload) != lengths[f.type]:
+            e["rejected"] += 1
+            e["errors"] += 1
+        elif f.type == pr.HELLO:
+            if f.payload[0] == 1:
+                e["hello"] += 1
+            else:
+                e["rejected"] += 1
+                e["errors"] += 1
+        elif f.type == pr.SYNC:
+            e["sync"] += 1
+        elif f.type == pr.SETPOINT and not all(map(math.isfinite, pr.unpack(pr.SETPOINT,
+                                                                             f.payload))):
+            e["rejected"] += 1
+    return e
+
+
+def test_fuzzed_parser_counts_every_bad_frame(tmp_path):
+    rng = random.Random(2024)
+    stream, intact = _fuzz_stream(rng)
+    assert len(stream) > 300_000
+    path = tmp_path / "stream.bin"
+    path.write_bytes(stream)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(Path(fw.__file__).resolve().parents[2])] + sys.path))
+    p = subprocess.run([sys.executable, "-c", _FUZZ_RUNNER, str(path), "7"], capture_output=True,
+                       text=True, timeout=60, env=env)
+    assert p.returncode == 0, p.stderr[-2000:]
+    got = json.loads(p.stdout)
+    c = got["counters"]
+    # The Python parser on the same stream, in other chunks.
+    py = pr.Parser()
+    frames = []
+    i = 0
+    while i < len(stream):
+        n = rng.randrange(1, 500)
+        frames += py.feed(stream[i:i + n])
+        i += n
+    assert c["bytes"] == py.bytes == len(stream)
+    assert c["corrupted"] == py.corrupted > 1000
+    assert c["oversize"] == py.oversize > 1000
+    assert c["frames_ok"] == len(frames)
+    # Every intact frame was accepted, in order, whatever garbage surrounded it.
+    raws = [f.raw for f in frames]
+    it = iter(raws)
+    assert all(any(r == f for r in it) for f in intact)
+    # What the slave made of the good frames, and what it answered.
+    e = _expected(frames)
+    assert c["rejected"] == e["rejected"] and c["not_for_me"] == e["not_for_me"]
+    assert c["tx_dropped"] == 0
+    back = pr.Parser()
+    answers = back.feed(bytes.fromhex(got["tx"]))
+    assert back.corrupted == back.oversize == 0
+    kinds = [a.type for a in answers]
+    assert kinds.count(pr.HELLO_ACK) == e["hello"] and kinds.count(pr.STATUS) == e["sync"]
+    assert kinds.count(pr.ERROR) == e["errors"]
+    assert [a.seq for a in answers] == [n % 256 for n in range(len(answers))]
+    assert all(a.addr == _FUZZ_ADDR for a in answers)
+
+
+# --------------------------------------------------------------------------- POSIX shell
+
+
+def _read_frames(fd, parser, want, deadline):
+    got = []
+    while time.monotonic() < deadline:
+        r, _, _ = select.select([fd], [], [], 0.05)
+        if r:
+            got += parser.feed(os.read(fd, 4096))
+            hits = [f for f in got if want(f)]
+            if hits:
+                return hits[0]
+    return None
+
+
+def test_posix_shell_on_a_pseudo_terminal():
+    exe = fw.posix_shell()
+    master, slave_fd = os.openpty()
+    tty.setraw(slave_fd)
+    p = subprocess.Popen([str(exe), os.ttyname(slave_fd), "--address", "3", "--kind", "joint",
+                          "--counts-per-rad", "1000", "--duration", "10",
+                          "--counts-from-stdin"],
+                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        assert p.stdout.readline() == b"ready\n"
+        p.stdin.write(b"1234\n")
+        p.stdin.flush()
+        parser = pr.Parser()
+        deadline = time.monotonic() + 5.0
+        os.write(master, pr.encode(pr.BROADCAST, pr.HELLO, 0, pr.pack(pr.HELLO, 1)))
+        ack = _read_frames(master, parser, lambda f: f.type == pr.HELLO_ACK, deadline)
+        assert ack is not None and ack.addr == 3
+        assert pr.unpack(pr.HELLO_ACK, ack.payload) == (1, 1)
+        # The count from standard input reaches STATUS (once a step has read it).
+        st = None
+        while st is None and time.monotonic() < deadline:
+            os.write(master, pr.encode(3, pr.SYNC, 1, pr.pack(pr.SYNC, 1)))
+            f = _read_frames(master, parser, lambda f: f.type == pr.STATUS,
+                             time.monotonic() + 0.5)
+            if f is not None and pr.unpack(pr.STATUS, f.payload)[0] == 1234:
+                st = pr.unpack(pr.STATUS, f.payload)
+        assert st is not None and st[2] == SAFE_NOSP
+        p.send_signal(signal.SIGTERM)
+        out, err = p.communicate(timeout=5)
+        assert p.returncode == 0, err
+        assert out.startswith(b"stopped (signal)") and b"frames_ok=" in out
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+        os.close(master)
+        os.close(slave_fd)
+
+
+# --------------------------------------------------------------------------- the build
+
+
+def test_build_errors_are_one_clear_line(tmp_path, monkeypatch):
+    monkeypatch.setenv("OMMS_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    with pytest.raises(ConfigError, match="no C compiler found") as e:
+        fw.library()
+    assert e.value.path == "firmware"
+    monkeypatch.setenv("CC", "cc -Werror=no-such-warning-omms")
+    with pytest.raises(ConfigError) as e:
+        fw.library()
+    assert e.value.path == "firmware" and "error" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_build_is_cached_by_a_hash_of_the_sources_and_compiler(monkeypatch):
+    lib = fw.library()
+    assert lib.name == "libomms_slave.so" and lib.parent.parent == fw.cache_dir()
+    assert lib.parent == fw.build_dir() and fw.library() == lib
+    monkeypatch.setenv("CC", "cc -DOMMS_OTHER=1")
+    assert fw.build_dir() != lib.parent
+    with pytest.raises(ConfigError, match="firmware.dt"):
+        fw.CSlave(1, "wheel", 1000.0, 0.0)
