@@ -57,12 +57,22 @@ def send(slave, addr, mtype, *values, seq=0):
     slave.rx(pr.encode(addr, mtype, seq, pr.pack(mtype, *values)))
 
 
-def status(slave, seq=0) -> tuple:
-    send(slave, slave_addr(slave), pr.SYNC, 1234, seq=seq)
+def status(slave, count, seq=0, tick=1234) -> tuple:
+    """SYNC(``tick``), then one step with ``count``: the first six fields of the STATUS.
+
+    The SYNC alone is not answered: the slave queues its STATUS at the end of the step
+    after it, so the STATUS's count is ``count`` and its mean output and CLIPPED cover the
+    steps since the previous STATUS, this one included.
+    """
+    send(slave, slave_addr(slave), pr.SYNC, tick, seq=seq)
+    assert slave.tx() == b"" and slave.status_due   # no reply before the step
+    slave.step(count)
     (f,) = replies(slave)
     assert f.type == pr.STATUS and f.addr == slave_addr(slave)
+    assert not slave.status_due
     fields = pr.unpack(pr.STATUS, f.payload)
-    assert fields[6] == 1234 & 0xFF          # the SYNC's tick, its low byte, echoed
+    assert fields[0] == count
+    assert fields[6] == tick & 0xFF          # the SYNC's tick, its low byte, echoed
     return fields[:6]
 
 
@@ -116,24 +126,98 @@ def test_hello_of_another_version_gives_error_version():
 
 def test_sync_gives_status():
     s = fw.CSlave(0x04, "joint", K_JOINT, DT, gain=0.05)
-    # At power-up: count 0, nothing output, held at 0, no set-point.
-    assert status(s) == (0, 0.0, SAFE_NOSP, 0, 0, 0)
+    # At power-up (the first step, after the SYNC): its count, nothing output, held at 0,
+    # no set-point.
+    assert status(s, 0) == (0, 0.0, SAFE_NOSP, 0, 0, 0)
     for c in (5, 9, -77):
         s.step(c)
     send(s, 0x04, pr.SETPOINT, 1.5, 0.0, 0.0, seq=42)
-    assert status(s) == (-77, 0.0, 0, 42, 0, 0)   # the set-point taken, not yet stepped
+    # The set-point is taken; the step that answers the SYNC is its first: the mean is
+    # over the three steps at 0 (no set-point) and that one at 1.5 (0.375 exactly).
+    assert status(s, -75) == (-75, 0.375, 0, 42, 0, 0)
     for c in (-70, -60, -50, -40):
         assert s.step(c) == 1.5          # kp = ki = 0: the feed-forward passes through
-    count, mean, flags, sp_seq, bad, trips = status(s)
-    assert (count, mean, flags, sp_seq, bad, trips) == (-40, 1.5, 0, 42, 0, 0)
+    count, mean, flags, sp_seq, bad, trips = status(s, -35)
+    assert (count, mean, flags, sp_seq, bad, trips) == (-35, 1.5, 0, 42, 0, 0)
     assert s.rate == 0.0 and s.slope == 0.0 and s.ff == 1.5
-    # The mean restarts at each SYNC; a SYNC broadcast is answered too.
+    # The mean restarts at each STATUS; a SYNC broadcast is answered too (by the next step).
     s.step(-30)
     s.rx(pr.encode(pr.BROADCAST, pr.SYNC, 3, pr.pack(pr.SYNC, 99)))
+    assert s.tx() == b""
+    s.step(-20)
     (f,) = replies(s)
-    assert pr.unpack(pr.STATUS, f.payload)[:2] == (-30, 1.5)
+    assert pr.unpack(pr.STATUS, f.payload)[:2] == (-20, 1.5)
     assert pr.unpack(pr.STATUS, f.payload)[6] == 99
     assert f.seq == 3                    # the slave's own count: its 4th frame
+
+
+def test_status_is_queued_by_the_step_after_sync():
+    """A SYNC marks a STATUS as due; the next step queues it, after its servo computation."""
+    s = fw.CSlave(0x05, "joint", K_JOINT, DT, gain=0.05)
+
+    def sync(tick):
+        send(s, 0x05, pr.SYNC, tick, seq=tick & 0xFF)
+
+    # (a) SYNC and no step: no STATUS, however long it waits and whatever else arrives.
+    sync(0x0A0B0C0D)
+    assert s.tx() == b"" and s.status_due and s.status_tick == 0x0D
+    send(s, pr.BROADCAST, pr.HELLO, 1)
+    (f,) = replies(s)                    # HELLO is answered at once; the STATUS still waits
+    assert f.type == pr.HELLO_ACK and f.seq == 0 and s.status_due
+    s.step(11)
+    (f,) = replies(s)
+    assert f.type == pr.STATUS and f.seq == 1
+    assert pr.unpack(pr.STATUS, f.payload)[0] == 11 and pr.unpack(pr.STATUS, f.payload)[6] == 0x0D
+    # (b) SYNC, SYNC, step: exactly one STATUS, the second tick, the count of that step.
+    send(s, 0x05, pr.SETPOINT, 1.0, 0.0, 0.0, seq=7)
+    assert [s.step(c) for c in (20, 21, 22)] == [1.0] * 3   # kp = ki = 0: the feed-forward
+    send(s, 0x05, pr.SETPOINT, 3.0, 0.0, 0.0, seq=8)
+    sync(0x0102)
+    sync(0x0305)
+    assert s.tx() == b"" and s.status_tick == 0x05
+    assert s.step(4321) == 3.0
+    (f,) = replies(s)
+    count, mean, flags, sp_seq, bad, trips, tick = pr.unpack(pr.STATUS, f.payload)
+    assert (count, tick, flags, sp_seq) == (4321, 0x05, 0, 8)
+    # (c) its mean includes that step's output: (1 + 1 + 1 + 3) / 4 (exact in f32).
+    assert mean == 1.5
+    assert s.counters()["rejected"] == 0 and s.frames_ok == 6  # the first SYNC: no trace
+    s.step(4322)
+    assert s.tx() == b"" and not s.status_due          # one STATUS per due SYNC
+    # RESET between the SYNC and the step does not cancel the STATUS (it reports the
+    # state the step left: no set-point, held at 0; the mean is over that step's 0 and
+    # the 3.0 of the step before it).
+    sync(9)
+    send(s, 0x05, pr.RESET)
+    assert s.tx() == b"" and s.status_due
+    assert status_of(s, 4323) == (4323, 1.5, SAFE_NOSP, 8, 0, 0, 9)
+    # A watchdog trip at the step that answers: the STATUS is sent, with WATCHDOG set.
+    w = fw.CSlave(0x05, "joint", K_JOINT, DT, gain=0.05, watchdog=3 * DT)
+    assert w.watchdog_steps == 3
+    send(w, 0x05, pr.SETPOINT, 1.0, 0.0, 0.0, seq=1)
+    assert [w.step(0) for _ in range(3)] == [1.0] * 3
+    send(w, 0x05, pr.SYNC, 77)
+    assert w.tx() == b"" and w.step(0) == 0.0 and w.safe     # this step trips it
+    # (mean: the three steps at 1.0 and the tripping one at 0)
+    assert status_of(w, None) == (0, 0.75, pr.FLAG_WATCHDOG | pr.FLAG_SAFE, 1, 0, 1, 77)
+    # A slave whose configuration is invalid (dt = 0) still steps and answers.
+    bad = fw.CSlave(0x05, "joint", K_JOINT, DT)
+    bad._cfg.dt = 0.0
+    bad.restart()                        # omms_slave_init refuses it: config_ok = 0
+    assert bad._s.config_ok == 0
+    send(bad, 0x05, pr.SYNC, 3)
+    assert bad.tx() == b""
+    assert bad.step(-5) == 0.0
+    assert status_of(bad, None) == (-5, 0.0, SAFE_NOSP, 0, 0, 0, 3)
+
+
+def status_of(slave, count) -> tuple:
+    """Step with ``count`` (None: no step) and return the one STATUS then pending, whole."""
+    if count is not None:
+        slave.step(count)
+    (f,) = replies(slave)
+    assert f.type == pr.STATUS
+    return pr.unpack(pr.STATUS, f.payload)
 
 
 def test_rejected_frames_are_counted_and_answered():
@@ -149,6 +233,10 @@ def test_rejected_frames_are_counted_and_answered():
         (f,) = replies(s)
         assert f.type == pr.ERROR and pr.unpack(pr.ERROR, f.payload) == err
         assert s.rejected == i + 1
+    # The SYNC of the wrong length made no STATUS due: the next step sends nothing.
+    assert not s.status_due
+    s.step(0)
+    assert s.tx() == b""
     # A non-finite set-point is rejected, not taken, and not answered (no ERROR code).
     s.rx(pr.encode(0x03, pr.SETPOINT, 9, pr.pack(pr.SETPOINT, 1.0, math.nan, 0.0)))
     assert s.tx() == b"" and s.rejected == len(cases) + 1 and not s.has_setpoint
@@ -160,7 +248,7 @@ def test_rejected_frames_are_counted_and_answered():
     s.rx(pr.encode(pr.BROADCAST, pr.SENSOR_REQUEST, 0, b"\x01"))
     assert s.tx() == b"" and s.not_for_me == 5
     assert s.bad_frames == len(cases) + 1 == s.rejected
-    assert status(s)[4] == len(cases) + 1
+    assert status(s, 0)[4] == len(cases) + 1
 
 
 # --------------------------------------------------------------------------- against the model
@@ -333,20 +421,23 @@ def test_watchdog_safe_state_and_reset():
     assert all(o != 0.0 for o in outs[:50])
     assert outs[50:] == [0.0] * 30
     assert s.safe and s.integral == 0.0 and s.watchdog_trips == 1
-    count, mean, flags, sp_seq, bad, trips = status(s)
+    # (Each status() steps once more: in the safe state, or without a set-point, that
+    # step outputs 0 and changes nothing else.)
+    count, mean, flags, sp_seq, bad, trips = status(s, 0)
     assert flags == pr.FLAG_WATCHDOG | pr.FLAG_SAFE and trips == 1 and sp_seq == 77
     # Safe: SETPOINTs are ignored until RESET.
     send(s, 0x06, pr.SETPOINT, 2.0, 0.0, 0.0, seq=78)
     assert s.step(0) == 0.0 and s.ignored == 1 and s.ff == 1.0
-    assert status(s)[2:4] == (pr.FLAG_WATCHDOG | pr.FLAG_SAFE, 77)
+    assert status(s, 0)[2:4] == (pr.FLAG_WATCHDOG | pr.FLAG_SAFE, 77)
     # RESET leaves the safe state; the output stays 0 until the next SETPOINT.
     send(s, 0x06, pr.RESET)
     assert s.tx() == b"" and not s.safe and not s.has_setpoint
     assert s.step(0) == 0.0 and s.integral == 0.0 and s.ff == 0.0
-    assert status(s)[2] == SAFE_NOSP
+    assert status(s, 0)[2] == SAFE_NOSP
     send(s, 0x06, pr.SETPOINT, 2.0, 0.0, 0.0, seq=79)
     assert s.step(0) == 2.0
-    assert status(s)[2:] == (0, 79, 0, 1)
+    # The step of status() is the second after the SETPOINT (e = 0: 2.0 again).
+    assert status(s, 0)[1:] == (2.0, 0, 79, 0, 1)
     # A watchdog that is not a whole number of samples trips at the next sample; 0: none.
     assert fw.CSlave(1, 0, 1.0, DT, watchdog=0.0505).watchdog_steps == 51
     assert fw.CSlave(1, 0, 1.0, DT, watchdog=0.0).watchdog_steps == 0
@@ -356,14 +447,18 @@ def test_limit_clips_and_flags():
     s = fw.CSlave(0x01, "wheel", K_WHEEL, DT, limit=2.0)
     send(s, 0x01, pr.SETPOINT, 5.0, 0.0, 0.0)
     assert [s.step(0) for _ in range(4)] == [2.0] * 4
-    _, mean, flags, *_ = status(s)
+    _, mean, flags, *_ = status(s, 0)    # its step clips too: 2.0 five times
     assert mean == 2.0 and flags == pr.FLAG_CLIPPED
     send(s, 0x01, pr.SETPOINT, -5.0, 0.0, 0.0)
     assert s.step(0) == -2.0
-    assert status(s)[2] == pr.FLAG_CLIPPED
+    assert status(s, 0)[1:3] == (-2.0, pr.FLAG_CLIPPED)
     send(s, 0x01, pr.SETPOINT, 1.5, 0.0, 0.0)
     assert s.step(0) == 1.5
-    assert status(s)[1:3] == (1.5, 0)    # CLIPPED is per SYNC period
+    assert status(s, 0)[1:3] == (1.5, 0)    # CLIPPED is per STATUS period
+    # Only the step that answers the SYNC clips: it counts (mean (1.5 + 2) / 2).
+    s.step(0)
+    send(s, 0x01, pr.SETPOINT, 5.0, 0.0, 0.0)
+    assert status(s, 0)[1:3] == (1.75, pr.FLAG_CLIPPED)
 
 
 # --------------------------------------------------------------------------- fuzz
@@ -375,15 +470,15 @@ from omms.system import firmware as fw
 data = open(sys.argv[1], "rb").read()
 rng = random.Random(int(sys.argv[2]))
 s = fw.CSlave(%d, "wheel", 1000.0, 0.001, kp=1.0, ki=20.0, watchdog=0.0)
-out = []
+steps = []
 i = 0
 while i < len(data):
     n = rng.choice((1, 1, 2, 3, 7, 16, 39, 64, 200))
     s.rx(data[i:i + n])
     i += n
     s.step(i)
-    out.append(s.tx())
-json.dump({"counters": s.counters(), "tx": b"".join(out).hex()}, sys.stdout)
+    steps.append((i, s.tx().hex()))   # the bytes read so far (the count), what it sent
+json.dump({"counters": s.counters(), "steps": steps}, sys.stdout)
 """ % _FUZZ_ADDR
 
 
@@ -434,30 +529,61 @@ def _fuzz_stream(rng: random.Random):
     return b"".join(parts), intact
 
 
-def _expected(frames):
-    """What the slave must make of the frames that pass the CRC (docs/protocol.md)."""
-    e = {"rejected": 0, "not_for_me": 0, "hello": 0, "sync": 0, "errors": 0}
+def _expected(steps):
+    """What the slave must make of the frames that pass the CRC (docs/protocol.md, slave.h).
+
+    ``steps`` is ``[(count, frames)]``, one per step: the count the step was given and the
+    frames completed by the bytes received before it (since the previous step). Returns
+    the counters and, per step, the replies its tx must hold, in order: a HELLO_ACK or an
+    ERROR as each frame asking for one arrives, then, if a SYNC arrived since the previous
+    step, one STATUS carrying this step's count and the last of those SYNCs' tick.
+    """
+    e = {"rejected": 0, "not_for_me": 0, "hello": 0, "sync": 0, "errors": 0, "status": 0,
+         "merged": 0}
     lengths = {pr.HELLO: 1, pr.SYNC: 4, pr.SETPOINT: 12, pr.RESET: 0}
-    for f in frames:
-        if f.addr not in (_FUZZ_ADDR, pr.BROADCAST) or f.type in (
-                pr.HELLO_ACK, pr.STATUS, pr.SENSOR_REPORT, pr.ERROR) or (
-                f.type == pr.SENSOR_REQUEST and f.addr == pr.BROADCAST):
-            e["not_for_me"] += 1
-        elif f.type not in lengths or len(f.payload) != lengths[f.type]:
-            e["rejected"] += 1
-            e["errors"] += 1
-        elif f.type == pr.HELLO:
-            if f.payload[0] == 1:
-                e["hello"] += 1
-            else:
+    per_step = []
+    for count, frames in steps:
+        out, tick, syncs = [], None, 0
+        for f in frames:
+            if f.addr not in (_FUZZ_ADDR, pr.BROADCAST) or f.type in (
+                    pr.HELLO_ACK, pr.STATUS, pr.SENSOR_REPORT, pr.ERROR) or (
+                    f.type == pr.SENSOR_REQUEST and f.addr == pr.BROADCAST):
+                e["not_for_me"] += 1
+            elif f.type not in lengths or len(f.payload) != lengths[f.type]:
                 e["rejected"] += 1
                 e["errors"] += 1
-        elif f.type == pr.SYNC:
-            e["sync"] += 1
-        elif f.type == pr.SETPOINT and not all(map(math.isfinite, pr.unpack(pr.SETPOINT,
-                                                                             f.payload))):
-            e["rejected"] += 1
-    return e
+                code = pr.ERR_TYPE if f.type not in lengths else pr.ERR_LENGTH
+                out.append((pr.ERROR, (code, f.type)))
+            elif f.type == pr.HELLO:
+                if f.payload[0] == 1:
+                    e["hello"] += 1
+                    out.append((pr.HELLO_ACK, (1, fw.WHEEL)))   # the fuzzed slave is a wheel
+                else:
+                    e["rejected"] += 1
+                    e["errors"] += 1
+                    out.append((pr.ERROR, (pr.ERR_VERSION, f.payload[0])))
+            elif f.type == pr.SYNC:
+                e["sync"] += 1
+                syncs += 1
+                tick = f.payload[0]          # a later SYNC before the step wins
+            elif f.type == pr.SETPOINT and not all(map(math.isfinite, pr.unpack(pr.SETPOINT,
+                                                                                 f.payload))):
+                e["rejected"] += 1
+        if tick is not None:                 # queued by the step, after the rx replies
+            e["status"] += 1
+            e["merged"] += syncs > 1
+            out.append((pr.STATUS, (count, tick)))
+        per_step.append(out)
+    return e, per_step
+
+
+def _answers(frames) -> list:
+    """The slave's frames as ``_expected`` lists them: (type, fields compared)."""
+    out = []
+    for a in frames:
+        v = pr.unpack(a.type, a.payload)
+        out.append((a.type, (v[0], v[6]) if a.type == pr.STATUS else v))
+    return out
 
 
 def test_fuzzed_parser_counts_every_bad_frame(tmp_path):
@@ -489,18 +615,36 @@ def test_fuzzed_parser_counts_every_bad_frame(tmp_path):
     raws = [f.raw for f in frames]
     it = iter(raws)
     assert all(any(r == f for r in it) for f in intact)
-    # What the slave made of the good frames, and what it answered.
-    e = _expected(frames)
+    # The frames each of the slave's steps followed: the Python parser fed the slave's
+    # own chunks (the same frames as in the other chunking).
+    py2, steps, prev = pr.Parser(), [], 0
+    for end, _ in got["steps"]:
+        steps.append((end, py2.feed(stream[prev:end])))
+        prev = end
+    assert [f.raw for _, fs in steps for f in fs] == raws
+    # What the slave made of the good frames, and what it answered, step by step: a SYNC
+    # is answered by the step after it (with that step's count), once however many SYNCs
+    # came before that step (with the last one's tick).
+    e, want = _expected(steps)
     assert c["rejected"] == e["rejected"] and c["not_for_me"] == e["not_for_me"]
     assert c["tx_dropped"] == 0
+    for k, ((end, tx), w) in enumerate(zip(got["steps"], want)):
+        back = pr.Parser()
+        assert _answers(back.feed(bytes.fromhex(tx))) == w, (k, end)
+        assert back.corrupted == back.oversize == 0 and back._buf == bytearray()
+    # The stream exercises the rule: 457 SYNCs for this slave, 407 STATUS, 48 steps that
+    # followed several SYNCs (seed 2024, chunks of seed 7).
+    assert e["status"] > 300 and e["merged"] > 20 and e["sync"] > e["status"]
     back = pr.Parser()
-    answers = back.feed(bytes.fromhex(got["tx"]))
+    answers = back.feed(bytes.fromhex("".join(tx for _, tx in got["steps"])))
     assert back.corrupted == back.oversize == 0
     kinds = [a.type for a in answers]
-    assert kinds.count(pr.HELLO_ACK) == e["hello"] and kinds.count(pr.STATUS) == e["sync"]
+    assert kinds.count(pr.HELLO_ACK) == e["hello"] and kinds.count(pr.STATUS) == e["status"]
     assert kinds.count(pr.ERROR) == e["errors"]
     assert [a.seq for a in answers] == [n % 256 for n in range(len(answers))]
     assert all(a.addr == _FUZZ_ADDR for a in answers)
+    print(f"\nfuzz: {len(steps)} steps, {e['sync']} SYNCs for the slave, {e['status']} "
+          f"STATUS, {e['merged']} steps after several SYNCs")
 
 
 # --------------------------------------------------------------------------- POSIX shell
@@ -536,7 +680,8 @@ def test_posix_shell_on_a_pseudo_terminal():
         ack = _read_frames(master, parser, lambda f: f.type == pr.HELLO_ACK, deadline)
         assert ack is not None and ack.addr == 3
         assert pr.unpack(pr.HELLO_ACK, ack.payload) == (1, 1)
-        # The count from standard input reaches STATUS (once a step has read it).
+        # The count from standard input reaches STATUS (once a step has read it); each
+        # SYNC is answered after the shell's next step, within a millisecond.
         st = None
         while st is None and time.monotonic() < deadline:
             os.write(master, pr.encode(3, pr.SYNC, 1, pr.pack(pr.SYNC, 1)))
@@ -544,7 +689,7 @@ def test_posix_shell_on_a_pseudo_terminal():
                              time.monotonic() + 0.5)
             if f is not None and pr.unpack(pr.STATUS, f.payload)[0] == 1234:
                 st = pr.unpack(pr.STATUS, f.payload)
-        assert st is not None and st[2] == SAFE_NOSP
+        assert st is not None and st[2] == SAFE_NOSP and st[6] == 1   # the SYNC's tick
         p.send_signal(signal.SIGTERM)
         out, err = p.communicate(timeout=5)
         assert p.returncode == 0, err

@@ -148,7 +148,8 @@ def _cmd_realtime(args) -> int:
           f" -> {out}", file=sys.stderr)
     summary = run_realtime(scen, out, duration=args.duration, speed=args.speed,
                            faults=args.faults or "", robot=args.robot,
-                           figures=not args.no_figures,
+                           figures=not args.no_figures, compare=not args.no_compare,
+                           reply_window=args.reply_window,
                            progress=None if args.quiet else _realtime_progress(sys.stderr))
     if not args.quiet and sys.stderr.isatty():
         sys.stderr.write("\n")
@@ -156,8 +157,19 @@ def _cmd_realtime(args) -> int:
     p = tm["period_s"]
     print(f"omms: {summary['status']}; {tm['ticks']} ticks; period p50 {p['p50'] * 1e3:.2f} ms, "
           f"p99 {p['p99'] * 1e3:.2f} ms, max {p['max'] * 1e3:.2f} ms; missed deadlines "
-          f"{tm['missed_deadlines']}; watchdog trips {tm['watchdog_trips']}", file=sys.stderr)
+          f"{tm['missed_deadlines']}; watchdog trips {tm['watchdog_trips_during_run']} during "
+          f"the run, {tm['watchdog_trips_after_run']} after it", file=sys.stderr)
+    ag = summary.get("agreement")
+    if ag is not None:
+        bad = [r["signal"] for r in ag["section_5_2"] if not r["holds"]]
+        print("omms: against the offline run: Section 5.2 bounds "
+              + ("hold" if not bad else "broken for " + ", ".join(bad))
+              + {None: "", True: "; max |e| after 10 s within the margin",
+                 False: "; max |e| after 10 s outside the margin"}[ag["holds_margin"]]
+              + " (agreement.md)", file=sys.stderr)
     print(out)
+    if summary["status"].startswith("interrupted"):
+        return 130                         # Ctrl-C: the shell's convention (128 + SIGINT)
     return 0 if summary["status"] == "completed" else 1
 
 
@@ -234,6 +246,11 @@ def build_parser() -> argparse.ArgumentParser:
                     "loss=0.05,corrupt=1e-4,latency=0.002,jitter=0.001,cut_at=5,"
                     "slave_reset=3@4,master_stall=4@0.2,sensor_stop=6 (docs/control-system.md)")
     rt.add_argument("--out", metavar="DIR", help="output folder (default: runs/NAME_realtime)")
+    rt.add_argument("--reply-window", type=float, default=0.5, metavar="F",
+                    help="how long the master waits for a tick's answers, as a fraction of its "
+                    "period (default: 0.5)")
+    rt.add_argument("--no-compare", action="store_true",
+                    help="skip the offline run of the same scenario (agreement.md)")
     rt.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     rt.add_argument("--quiet", action="store_true", help="no live progress")
     rt.set_defaults(func=_cmd_realtime)

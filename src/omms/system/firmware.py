@@ -165,7 +165,8 @@ class _Slave(ctypes.Structure):
                 ("safe", ctypes.c_uint8), ("setpoint_seq", ctypes.c_uint8),
                 ("output_sum", ctypes.c_double), ("output_n", ctypes.c_uint32),
                 ("clipped", ctypes.c_uint8), ("tx_seq", ctypes.c_uint8),
-                ("reserved", ctypes.c_uint16), ("watchdog_trips", ctypes.c_uint32),
+                ("status_due", ctypes.c_uint8), ("status_tick", ctypes.c_uint8),
+                ("watchdog_trips", ctypes.c_uint32),
                 ("counters", _Counters),
                 ("rx", ctypes.c_uint8 * _MAX_FRAME), ("rx_n", ctypes.c_uint8),
                 ("tx", ctypes.c_uint8 * _TX_CAPACITY), ("tx_n", ctypes.c_uint16)]
@@ -243,6 +244,11 @@ class CSlave:
     bytes, :meth:`step` runs one servo period with an encoder count, :meth:`tx` returns
     the bytes it has to send. The counters and the servo's state are read-only
     properties read from the C struct.
+
+    HELLO_ACK and ERROR are queued by :meth:`rx`; a SYNC is answered by the next
+    :meth:`step`, which queues the STATUS after its servo computation (that step's count;
+    the mean output and CLIPPED of the steps since the previous STATUS, that step's
+    included). Several SYNCs before one step give one STATUS, with the last one's tick.
     """
 
     def __init__(self, address: int, kind, counts_per_rad: float, dt: float, kp: float = 0.0,
@@ -279,7 +285,11 @@ class CSlave:
             self._lib.omms_slave_rx(ctypes.byref(self._s), data, len(data))
 
     def step(self, count) -> float:
-        """One servo period with the encoder count since power-up; the output (V or N m)."""
+        """One servo period with the encoder count since power-up; the output (V or N m).
+
+        If a SYNC arrived since the previous step, its STATUS is queued at the end of
+        this one (with ``count``), for :meth:`tx`.
+        """
         c = int(count)
         if c != count or not -2 ** 31 <= c < 2 ** 31:
             raise ValueError(f"encoder count {count!r} is not an int32")
@@ -318,7 +328,11 @@ class CSlave:
     bad_frames = property(lambda self: int(self._lib.omms_slave_bad_frames(ctypes.byref(self._s))),
                           doc="corrupted + oversize + rejected, saturating at 65535 (STATUS)")
     flags = property(lambda self: int(self._lib.omms_slave_flags(ctypes.byref(self._s))),
-                     doc="the flags a STATUS sent now would carry")
+                     doc="the flags a STATUS queued now would carry")
+    status_due = property(lambda self: bool(self._s.status_due),
+                          doc="a SYNC arrived: the next step queues its STATUS")
+    status_tick = property(lambda self: int(self._s.status_tick),
+                           doc="the low byte of the tick of the SYNC a due STATUS answers")
     watchdog_trips = property(lambda self: int(self._s.watchdog_trips))
     watchdog_steps = property(lambda self: int(self._s.watchdog_steps),
                               doc="the step k after a SETPOINT at which the watchdog trips")

@@ -26,6 +26,9 @@ class FdPort:
         os.set_blocking(fd, False)
         self._pending = bytearray()
 
+    def fileno(self) -> int:
+        return self.fd
+
     def read(self) -> bytes:
         chunks = []
         while True:
@@ -68,6 +71,9 @@ class SerialPort:
     def __init__(self, path: str):
         import serial
         self.serial = serial.Serial(path, baudrate=115200, timeout=0, write_timeout=0.1)
+
+    def fileno(self) -> int:
+        return self.serial.fileno()
 
     def read(self) -> bytes:
         n = self.serial.in_waiting

@@ -19,6 +19,7 @@ start, its end and what it saw, for the time series and ``timing.json``.
 from __future__ import annotations
 
 import math
+import select
 import time
 
 import numpy as np
@@ -71,6 +72,7 @@ class Master:
         self.n = int(round(duration / self.T))
         self.links = {"bus": Link(SerialPort(bus), "bus"),
                       "sensors": Link(SerialPort(sensors), "sensors")}
+        self._fds = [link.port.fileno() for link in self.links.values()]
         self.faults = faults
         self.reply_timeout = reply_timeout * self.T / speed
         self.K = engine.get(scenario.engine)
@@ -121,8 +123,15 @@ class Master:
                     elif fr.type == pr.ERROR:
                         self.events.append((0.0, f"{name}: ERROR from {fr.addr:#x}: "
                                                  f"{pr.unpack(pr.ERROR, fr.payload)}"))
-            time.sleep(0.0002)
+            self._wait_input(min(end, time.perf_counter() + 0.002))
         return got
+
+    def _wait_input(self, deadline: float) -> None:
+        """Until a byte arrives on either link or ``deadline`` (perf_counter s): select(2),
+        which wakes at once, where a sleep's granularity would add tens of microseconds."""
+        left = deadline - time.perf_counter()
+        if left > 0:
+            select.select(self._fds, [], [], left)
 
     def start(self, timeout: float = 5.0) -> None:
         """HELLO, RESET and the potentiometers' calibration (docs/protocol.md, "Timing").
@@ -222,7 +231,7 @@ class Master:
                     else:
                         link.rejected += 1
             if len(fresh) < 6 or not board:
-                time.sleep(0.00005)
+                pass                  # spin: a wake-up from select(2) costs ~0.3 ms here
         self.missing["status"] += 6 - len(fresh)
         t = k * self.T
         if not board:

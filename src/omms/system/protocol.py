@@ -7,6 +7,7 @@ little-endian ``struct`` layouts, one per message type (:data:`LAYOUTS`).
 """
 from __future__ import annotations
 
+import binascii
 import struct
 from dataclasses import dataclass, field
 
@@ -48,14 +49,13 @@ ERR_VERSION, ERR_LENGTH, ERR_TYPE = 1, 2, 3
 
 
 def crc16(data: bytes) -> int:
-    """CRC-16/CCITT-FALSE: polynomial 0x1021, initial 0xFFFF (``crc16(b"123456789") == 0x29B1``)."""
-    crc = 0xFFFF
-    for b in data:
-        crc ^= b << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
-            crc &= 0xFFFF
-    return crc
+    """CRC-16/CCITT-FALSE: polynomial 0x1021, initial 0xFFFF (``crc16(b"123456789") == 0x29B1``).
+
+    ``binascii.crc_hqx`` is this CRC (the CCITT polynomial, unreflected, no final XOR) with
+    the initial value given; in C, it costs about a microsecond a frame where a bitwise loop
+    in Python costs tens (tests/test_protocol.py checks it against a bitwise division).
+    """
+    return binascii.crc_hqx(data, 0xFFFF)
 
 
 def pack(mtype: int, *values) -> bytes:
@@ -79,16 +79,12 @@ def encode(addr: int, mtype: int, seq: int, payload: bytes = b"") -> bytes:
 
 @dataclass(frozen=True)
 class Frame:
-    """A frame that passed its CRC."""
+    """A frame that passed its CRC; ``raw`` is its bytes as they were on the wire."""
     addr: int
     type: int
     seq: int
     payload: bytes
-
-    @property
-    def raw(self) -> bytes:
-        """The frame's bytes as they were on the wire."""
-        return encode(self.addr, self.type, self.seq, self.payload)
+    raw: bytes = b""
 
 
 @dataclass
@@ -135,7 +131,7 @@ class Parser:
                 self.corrupted += 1
                 i = j + 1
                 continue
-            out.append(Frame(body[0], body[1], body[3], body[4:]))
+            out.append(Frame(body[0], body[1], body[3], body[4:], bytes(buf[j:end])))
             i = end
         del buf[:i]
         return out

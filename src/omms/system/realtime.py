@@ -32,6 +32,7 @@ from ..kernels.records import COLUMNS, Command, PaperLog, State, Status
 from ..laws import NAN_LOG
 from ..scenario import dumps
 from ..simulation import SimulationResult, run_steps
+from .agreement import agreement, agreement_markdown, offline
 from .faults import parse_faults
 from .link import open_pty
 from .master import Master, MasterError
@@ -59,7 +60,7 @@ def check(scenario) -> None:
 
 def run_realtime(scenario, out: str, duration: float | None = None, speed: float = 1.0,
                  faults: str = "", robot: str = "sim", law=None, figures: bool = True,
-                 progress=None) -> dict:
+                 progress=None, compare: bool = True, reply_window: float = 0.5) -> dict:
     """Run ``scenario`` on the control system in real time; write ``out``; return the summary.
 
     Parameters
@@ -76,12 +77,19 @@ def run_realtime(scenario, out: str, duration: float | None = None, speed: float
         A Python law (omms.laws) for the master.
     progress : callable, optional
         ``progress(master, k)`` after each tick.
+    compare : bool
+        Also run the scenario offline (``omms run``, same seed and duration) and write
+        ``agreement.json`` and ``agreement.md`` (omms.system.agreement).
+    reply_window : float
+        How long the master waits for a tick's answers, as a fraction of its period.
     """
     from ..report import write_result
     if robot not in ROBOTS:
         raise ConfigError("--robot", f"must be one of {', '.join(ROBOTS)} (got {robot!r})")
     if not speed > 0:
         raise ConfigError("--speed", "must be > 0")
+    if not 0.05 <= reply_window <= 0.9:
+        raise ConfigError("--reply-window", "must be between 0.05 and 0.9 of the period")
     scenario = dataclasses.replace(scenario, plant=ROBOTS[robot])
     check(scenario)
     fspec = parse_faults(faults)
@@ -111,7 +119,8 @@ def run_realtime(scenario, out: str, duration: float | None = None, speed: float
     os.close(sen_fd)
     master = None
     try:
-        master = Master(scenario, bus_path, sen_path, duration, speed, law=law, faults=fspec)
+        master = Master(scenario, bus_path, sen_path, duration, speed, law=law, faults=fspec,
+                        reply_timeout=reply_window)
         master.warm()
         master.start(timeout=max(30.0, 5.0 / speed))   # the robot compiles its kernels first
         master.run_loop(progress)
@@ -137,6 +146,15 @@ def run_realtime(scenario, out: str, duration: float | None = None, speed: float
         json.dump(tm, fh, indent=2)
         fh.write("\n")
     summary["timing"] = tm
+    if compare and result.t.size > 1:
+        off = offline(result)
+        ag = agreement(result, off)
+        with open(os.path.join(out, "agreement.json"), "w") as fh:
+            json.dump(ag, fh, indent=2)
+            fh.write("\n")
+        with open(os.path.join(out, "agreement.md"), "w") as fh:
+            fh.write(agreement_markdown(ag, scenario.name))
+        summary["agreement"] = ag
     return summary
 
 
@@ -198,6 +216,11 @@ def _stats(v) -> dict:
             "p99": float(np.percentile(v, 99)), "max": float(v.max())}
 
 
+def _transit(log: list, syncs) -> list:
+    sent = {e["k"]: e["sync"] for e in log}
+    return [w - sent[int(k)] for k, _t, w in syncs if int(k) in sent]
+
+
 def timing(master: Master, rlog: dict, speed: float, faults) -> dict:
     """``timing.json``: the master's period, its deadlines, the links (docs/control-system.md)."""
     log = master.log
@@ -235,6 +258,8 @@ def timing(master: Master, rlog: dict, speed: float, faults) -> dict:
         "tick_work_s": _stats(ends - starts),
         "missed_deadlines": missed,
         "link_latency_s": _stats([e["replies"] - e["sync"] for e in log]),
+        # SYNC sent by the master -> read by the robot process (the same monotonic clock).
+        "sync_transit_s": _stats(_transit(log, rlog["syncs"])),
         "missing_replies": dict(master.missing),
         "late_replies": master.late,
         "links": links,

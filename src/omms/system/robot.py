@@ -21,6 +21,7 @@ its log (``robot.npz``: the periods, the SYNCs, the counters), the robot left st
 from __future__ import annotations
 
 import json
+import select
 import signal
 import struct
 import sys
@@ -37,7 +38,10 @@ from .faults import parse_faults
 from .firmware import CSlave, slave_config
 from .link import FdPort, Wire
 
-__all__ = ["Board", "Robot", "main"]
+__all__ = ["Board", "Robot", "main", "PHASE"]
+
+#: Where in a master period's first slave period a SYNC arrives (a fraction of it).
+PHASE = 0.3
 
 
 class Board:
@@ -145,7 +149,7 @@ class Robot:
         self.started = False
         self.stop = False
         self.periods = []             # (t, *State, u1, u2, u3, tau1, tau2, tau3) per period
-        self.syncs = []               # (tick, t): when each SYNC reached the robot
+        self.syncs = []               # (tick, t, wall s): when each SYNC reached the robot
         self.events = []
         self.status = "completed"
         self.resets_done = set()
@@ -202,8 +206,11 @@ class Robot:
     def _on_sync(self, tick: int) -> None:
         if not self.started:
             self.started = True
-            self.t0_wall = time.perf_counter()
-        self.syncs.append((tick, self.t))
+            # The plant's clock starts with the first SYNC; its periods begin PHASE of a
+            # period after the master's ticks, so that SYNC(k), sent at tick k, is there
+            # when period 10 k begins (the slaves then latch the counts of t = k T).
+            self.t0_wall = time.perf_counter() + PHASE * self.dt / self.speed
+        self.syncs.append((tick, self.t, time.perf_counter()))
 
     def _send(self) -> None:
         t, now = self.t, self.clock()
@@ -274,7 +281,9 @@ class Robot:
                 deadline = self.t0_wall + self.j * self.dt / self.speed
                 _wait_until(deadline)
             else:
-                time.sleep(0.0002)        # before the first SYNC: serve the handshake
+                # Before the first SYNC: serve the handshake, waking as soon as bytes come
+                # (the plant's clock starts when SYNC(0) is read: no sleep's delay in it).
+                select.select([p.fileno() for p in self.ports.values()], [], [], 0.001)
 
     def log(self, path: str) -> None:
         slaves = [sl.counters() for sl in self.slaves] + self.before_restart
@@ -285,7 +294,7 @@ class Robot:
                                                 + self.board.parser.oversize},
                     "events": self.events, "status": self.status}
         np.savez(path, periods=np.array(self.periods, dtype=float).reshape(-1, 22),
-                 syncs=np.array(self.syncs, dtype=float).reshape(-1, 2),
+                 syncs=np.array(self.syncs, dtype=float).reshape(-1, 3),
                  trips=np.array(self.trips, dtype=float).reshape(-1, 2),
                  counters=np.array(json.dumps(counters)))
 

@@ -1,6 +1,9 @@
 /*
  * The omms slave firmware (slave.h, docs/protocol.md): the rate servo, the watchdog and
  * the protocol parser of one motor's slave. C99, no heap, no OS calls, no global state.
+ *
+ * A SYNC is answered by the step after it (slave.h): handle() marks the STATUS as due,
+ * omms_slave_step() queues it once its servo computation is done.
  */
 #include "slave.h"
 
@@ -141,6 +144,9 @@ uint16_t omms_slave_bad_frames(const omms_slave *s)
     return saturate16(sum);
 }
 
+/* Queue the STATUS answering the SYNC whose tick's low byte is tick: the count of the
+   last step, the mean output and CLIPPED since the previous STATUS (then restarted).
+   Called by omms_slave_step only, at its end. */
 static void send_status(omms_slave *s, uint8_t tick)
 {
     uint8_t p[15];
@@ -184,10 +190,14 @@ static void handle(omms_slave *s, const uint8_t *f)
         }
         break;
     case OMMS_SYNC:
-        if (len != 4)
+        if (len != 4) {
             reject(s, OMMS_ERR_LENGTH, type);
-        else
-            send_status(s, p[0]);   /* the count latched is the last step's */
+        } else {
+            /* Answered by the next step, with the count it reads (slave.h). A second SYNC
+               before that step replaces the tick: one STATUS, the later tick. */
+            s->status_due = 1;
+            s->status_tick = p[0];
+        }
         break;
     case OMMS_SETPOINT:
         if (len != 12) {
@@ -212,6 +222,7 @@ static void handle(omms_slave *s, const uint8_t *f)
         if (len != 0) {
             reject(s, OMMS_ERR_LENGTH, type);
         } else {
+            /* A due STATUS stays due (it reports the state after the next step). */
             s->safe = 0;
             s->has_setpoint = 0;
             s->integral = 0.0;
@@ -364,7 +375,8 @@ double omms_slave_step(omms_slave *s, int32_t encoder_count)
         if (s->safe || !s->has_setpoint) {
             out = 0.0;
         } else if (s->watchdog_steps != 0 && s->since >= s->watchdog_steps) {
-            s->safe = 1;              /* the watchdog: brake, latch, count */
+            s->safe = 1;              /* the watchdog: brake, latch, count (a due STATUS
+                                         is still sent, below, with WATCHDOG set) */
             s->integral = 0.0;
             s->watchdog_trips++;
             out = 0.0;
@@ -390,6 +402,12 @@ double omms_slave_step(omms_slave *s, int32_t encoder_count)
     s->output = out;
     s->output_sum += out;
     s->output_n++;
+    /* A SYNC arrived since the previous step: answer it now, with this step's count and
+       this step's output in the mean (also with an invalid configuration). */
+    if (s->status_due) {
+        s->status_due = 0;
+        send_status(s, s->status_tick);
+    }
     return out;
 }
 

@@ -15,6 +15,20 @@
  *         n = omms_slave_tx(&s, buffer, sizeof buffer);  // send what is pending
  *     }
  *
+ * HELLO_ACK and ERROR are queued by omms_slave_rx, as the frame that asks for them
+ * completes. A SYNC is not answered by omms_slave_rx: it only marks a STATUS as due (and
+ * keeps its tick's low byte); the next omms_slave_step queues that STATUS at its end,
+ * after its servo computation. The STATUS's count is therefore the encoder count that
+ * step was given (on the robot, the SYNC makes the next servo sample latch the encoder,
+ * so that the master measures the state at its tick, as the offline simulation does, and
+ * not one servo period before it), and its mean_output and CLIPPED cover the steps since
+ * the previous STATUS, that step included. The answer to a SYNC thus leaves at the first
+ * omms_slave_tx after the next step: at most one dt after the SYNC, plus the loop's own
+ * latency. If several SYNCs arrive before that step, the last one's tick is answered and
+ * only one STATUS is sent (the earlier SYNC goes unanswered, and nothing counts it).
+ * RESET and the watchdog do not cancel a due STATUS; omms_slave_init (power-up) does,
+ * as it clears everything. A slave with an invalid configuration still steps and answers.
+ *
  * The servo (docs/protocol.md, "The slave"), at each step:
  *
  *     measured = (count/counts_per_rad - previous) / dt      (0 at the first step)
@@ -57,7 +71,7 @@ extern "C" {
 #define OMMS_ERROR 0x7F
 
 /* STATUS flags. */
-#define OMMS_FLAG_CLIPPED 0x01      /* the limit clipped the output since the last SYNC */
+#define OMMS_FLAG_CLIPPED 0x01      /* the limit clipped the output since the last STATUS */
 #define OMMS_FLAG_WATCHDOG 0x02     /* the watchdog tripped: the slave is in its safe state */
 #define OMMS_FLAG_SAFE 0x04         /* the output is held at 0 (safe state or no set-point) */
 #define OMMS_FLAG_NO_SETPOINT 0x08  /* no SETPOINT taken since power-up or the last RESET */
@@ -119,12 +133,14 @@ typedef struct {
     uint8_t safe;           /* the safe state (the watchdog's), left only by RESET */
     uint8_t setpoint_seq;   /* the seq of the last SETPOINT taken */
 
-    /* What STATUS reports about the period since the last SYNC. */
+    /* What STATUS reports about the steps since the previous STATUS (the step that
+       queues it included). */
     double output_sum;
     uint32_t output_n;
     uint8_t clipped;
     uint8_t tx_seq;         /* the seq of the next frame this slave sends */
-    uint16_t reserved;
+    uint8_t status_due;     /* 1: a SYNC arrived; the next step queues its STATUS */
+    uint8_t status_tick;    /* the low byte of that SYNC's tick (the last SYNC's, if several) */
     uint32_t watchdog_trips;
     omms_slave_counters counters;
 
@@ -141,20 +157,24 @@ uint16_t omms_crc16(const uint8_t *p, int n);
 
 /* Power-up. Returns 0, or -1 for an invalid configuration (dt or counts_per_rad not
    positive and finite, a negative limit or watchdog, a kind other than 0 or 1, address
-   0x00 or 0xFF, a non-finite gain): such a slave answers HELLO and SYNC but holds its
-   output at 0 for ever. */
+   0x00 or 0xFF, a non-finite gain): such a slave answers HELLO and SYNC (the STATUS, as
+   always, after its next step) but holds its output at 0 for ever. */
 int omms_slave_init(omms_slave *s, const omms_slave_config *c);
 
-/* Bytes received, any number, any chunking (n <= 0: nothing). */
+/* Bytes received, any number, any chunking (n <= 0: nothing). Queues HELLO_ACK and ERROR
+   replies at once; a SYNC only marks a STATUS as due, for the next omms_slave_step. */
 void omms_slave_rx(omms_slave *s, const uint8_t *bytes, int n);
 
-/* One servo period with the encoder's count since power-up; returns the output. */
+/* One servo period with the encoder's count since power-up; returns the output. If a
+   SYNC arrived since the previous step, queues its STATUS after the servo computation
+   (this count, the mean output and CLIPPED of the steps since the previous STATUS). */
 double omms_slave_step(omms_slave *s, int32_t encoder_count);
 
 /* Copies up to cap pending bytes into out and drops them from the queue; returns how many. */
 int omms_slave_tx(omms_slave *s, uint8_t *out, int cap);
 
-/* The flags a STATUS sent now would carry. */
+/* The flags a STATUS queued now would carry (a STATUS is queued at the end of a step, so
+   it carries the flags as that step left them). */
 uint8_t omms_slave_flags(const omms_slave *s);
 
 /* corrupted + oversize + rejected, saturating at 65535 (STATUS's bad_frames). */

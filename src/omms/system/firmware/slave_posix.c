@@ -4,7 +4,9 @@
  * It runs one slave on a serial device: it opens DEVICE (a serial port such as
  * /dev/ttyUSB0, or a pseudo-terminal), puts it in raw mode, and loops: the bytes that
  * arrive go to omms_slave_rx, omms_slave_step runs every dt on the monotonic clock, and
- * the slave's pending replies are written back to the device.
+ * the slave's pending replies are written back to the device. HELLO_ACK and ERROR are
+ * pending as soon as their frame is read; a SYNC's STATUS only after the next step
+ * (slave.h), so it goes out within one dt of the SYNC, with that step's count.
  *
  * A PC has no encoder and no H-bridge: the encoder count is 0, or, with
  * --counts-from-stdin, the last integer read from a line of standard input (one count
@@ -307,6 +309,8 @@ int main(int argc, char **argv)
             }
         }
         now = now_s();
+        /* A SYNC read above is answered by the first of these steps; if no step is due
+           yet, by the next iteration's (select() waits at most until the deadline). */
         while (now >= next) {
             omms_slave_step(&slave, count);
             next += cfg.dt;

@@ -1,0 +1,96 @@
+"""How a real-time run agrees with the offline simulation of the same scenario and seed.
+
+Two measures, both over the times the two runs cover:
+
+* **Section 5.2's bounds** (omms.experiment.PAPER_BOUNDS): the paper's experiment stayed
+  within +-X of its simulation (e1 0.7 mm, ..., theta3 1.8 deg); here max |real-time -
+  offline| of each signal against the same X;
+* **the margin of issue 10**: max |e_i| after ``after`` s (10 s) of each run, which should
+  agree within 20 % or an absolute floor (0.1 mm for e1, e2, e4, e5; 0.05 deg for e3,
+  e6), whichever is larger.
+
+With a clean link the runs differ only through timing (the master measures 1 ms before
+its tick and its set-points reach the slaves 1-3 ms after it; docs/control-system.md).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..experiment import PAPER_BOUNDS
+from ..simulation import SimulationResult, simulate
+
+__all__ = ["MARGIN", "FLOORS", "offline", "agreement", "agreement_markdown"]
+
+#: The relative margin on max |e_i| after 10 s, and its absolute floors (SI: m, rad).
+MARGIN = 0.20
+FLOORS = {"e1": 1e-4, "e2": 1e-4, "e3": math.radians(0.05), "e4": 1e-4, "e5": 1e-4,
+          "e6": math.radians(0.05)}
+_SCALE = {n: (1e3, "mm") if n in ("e1", "e2", "e4", "e5") else (180 / math.pi, "deg")
+          for n in FLOORS}
+
+
+def offline(realtime: SimulationResult) -> SimulationResult:
+    """``omms run`` of the real-time run's scenario, seed and duration (the same plant)."""
+    return simulate(realtime.scenario, duration=float(realtime.t[-1]))
+
+
+def agreement(rt: SimulationResult, off: SimulationResult, after: float = 10.0) -> dict:
+    """``{"section_5_2": rows, "margin": rows, "holds_5_2", "holds_margin"}``.
+
+    Rows of ``section_5_2``: ``{signal, paper, measured, unit, holds}`` with ``measured``
+    max |rt - off| in display units. Rows of ``margin``: ``{signal, realtime, offline,
+    allowed, unit, holds}``, max |e| after ``after`` s in display units (None if the run
+    is shorter).
+    """
+    n = min(rt.t.size, off.t.size)
+    rows = []
+    for name, bound, scale, unit in PAPER_BOUNDS:
+        d = np.abs(rt[name][:n] - off[name][:n]) * scale
+        m = float(np.nanmax(d)) if n else math.nan
+        rows.append({"signal": name, "paper": bound, "measured": round(m, 4), "unit": unit,
+                     "holds": bool(m <= bound)})
+    margin = []
+    late = rt.t[:n] >= after
+    for name, floor in FLOORS.items():
+        scale, unit = _SCALE[name]
+        if not late.any():
+            margin.append({"signal": name, "realtime": None, "offline": None, "allowed": None,
+                           "unit": unit, "holds": None})
+            continue
+        a = float(np.nanmax(np.abs(rt[name][:n][late])))
+        b = float(np.nanmax(np.abs(off[name][:n][late])))
+        allowed = max(MARGIN * b, floor)
+        margin.append({"signal": name, "realtime": round(a * scale, 4),
+                       "offline": round(b * scale, 4), "allowed": round(allowed * scale, 4),
+                       "unit": unit, "holds": bool(abs(a - b) <= allowed)})
+    assessed = [r["holds"] for r in margin if r["holds"] is not None]
+    return {"after_s": after, "section_5_2": rows, "margin": margin,
+            "holds_5_2": all(r["holds"] for r in rows),
+            "holds_margin": all(assessed) if assessed else None}
+
+
+def agreement_markdown(ag: dict, name: str) -> str:
+    """``agreement.md``: the two tables of :func:`agreement`."""
+    lines = [f"# Real-time run of '{name}' against the offline run (same scenario and seed)", "",
+             "## Section 5.2: the paper's experiment within +-X of its simulation; here "
+             "real time within +-X of offline", "",
+             "| signal | paper: X | max \\|real time - offline\\| | unit | holds |",
+             "|---|---|---|---|---|"]
+    for r in ag["section_5_2"]:
+        lines.append(f"| {r['signal']} | {r['paper']} | {r['measured']:.4g} | {r['unit']} | "
+                     f"{'yes' if r['holds'] else 'no'} |")
+    lines += ["", f"## max \\|e\\| after {ag['after_s']:g} s: within {MARGIN:.0%} of offline "
+              "(or 0.1 mm / 0.05 deg)", "",
+              "| signal | real time | offline | allowed difference | unit | holds |",
+              "|---|---|---|---|---|---|"]
+    for r in ag["margin"]:
+        if r["holds"] is None:
+            lines.append(f"| {r['signal']} | - | - | - | {r['unit']} | not assessed (run "
+                         f"shorter than {ag['after_s']:g} s) |")
+        else:
+            lines.append(f"| {r['signal']} | {r['realtime']:.4g} | {r['offline']:.4g} | "
+                         f"{r['allowed']:.4g} | {r['unit']} | {'yes' if r['holds'] else 'no'} |")
+    return "\n".join(lines) + "\n"
+
