@@ -135,7 +135,8 @@ def test_ctrl_c_stops_every_part_and_writes_the_results(tmp_path):
 
 
 @pytest.mark.parametrize("spec,check", [
-    ("loss=0.1", "loss"), ("corrupt=0.0003", "corrupt"), ("latency=0.001,jitter=0.0005", "latency"),
+    ("loss=0.1", "loss"), ("corrupt=0.0003", "corrupt"),
+    ("latency=0.001,jitter=0.0005", "latency"),
     ("slave_reset=1@4;1.2@2", "reset"), ("master_stall=1@0.1", "stall"),
     ("sensor_stop=1", "sensor")])
 def test_faults_run_to_the_end_and_are_seen(tmp_path, spec, check):

@@ -18,6 +18,7 @@ start, its end and what it saw, for the time series and ``timing.json``.
 """
 from __future__ import annotations
 
+import gc
 import math
 import select
 import time
@@ -350,9 +351,15 @@ class Master:
         period = self.T / self.speed
         t0 = time.perf_counter() + 0.05
         stalls = self.faults.master_stall if self.faults is not None else ()
+        # No garbage collection on the schedule: a full collection over the tick log costs
+        # milliseconds at random ticks. The young generation is collected in the idle time
+        # after a tick instead (microseconds); reference cycles wait for the end.
+        gc.disable()
         try:
             for k in range(self.n + 1):
                 start = t0 + k * period
+                if start - time.perf_counter() > 0.4 * period:
+                    gc.collect(0)
                 _wait_until(start)
                 for t_stall, d in stalls:
                     if k * self.T >= t_stall and t_stall not in self.stalled:
@@ -368,6 +375,8 @@ class Master:
                 self.code = Status.COMPLETED
         except KeyboardInterrupt:
             self.stop_reason = "interrupted"
+        finally:
+            gc.enable()
         self.t0 = t0
 
     def close(self) -> None:

@@ -1,4 +1,4 @@
-"""The robot process: the plant, its motors' slaves (C firmware) and the sensor board, in real time.
+"""The robot process: the plant, its motors' slaves (C firmware) and the sensor board.
 
 ``python -m omms.system.robot CONFIG.json`` (started by omms.system.realtime). It holds the
 robot's end of the two links (docs/protocol.md) and, every slave period (1 ms of simulated
@@ -20,6 +20,7 @@ its log (``robot.npz``: the periods, the SYNCs, the counters), the robot left st
 """
 from __future__ import annotations
 
+import gc
 import json
 import select
 import signal
@@ -274,11 +275,23 @@ class Robot:
     def loop(self) -> None:
         """Periods until the end of the run, paced by the wall clock (the run's speed)."""
         end = self.duration + 0.1          # a little past the master's last tick
+        # No garbage collection on the schedule (see omms.system.master): the young
+        # generation every 100 periods, in the wait, when there is time for it.
+        gc.disable()
+        try:
+            self._loop(end)
+        finally:
+            gc.enable()
+
+    def _loop(self, end: float) -> None:
         while not self.stop and self.t <= end:
             if not self.period():
                 break
             if self.started:
                 deadline = self.t0_wall + self.j * self.dt / self.speed
+                spare = deadline - time.perf_counter()
+                if self.j % 100 == 0 and spare > 0.3 * self.dt / self.speed:
+                    gc.collect(0)
                 _wait_until(deadline)
             else:
                 # Before the first SYNC: serve the handshake, waking as soon as bytes come
