@@ -12,7 +12,9 @@ else should run on the machine meanwhile: the master and the robot take a core e
   ``p50``, ``p99``, ``max``), missed deadlines, link latency, and the agreement with the
   offline run of the same scenario and seed (omms.system.agreement): max |e_i| after
   10 s of both, and max |real time - offline| against Section 5.2's bounds;
-* ``loss``: frame loss 5 %, then rising, until Section 5.2's bounds break (the limit);
+* ``loss``: frame loss 5 %, then rising, until Section 5.2's bounds break (max |e_i|
+  after 10 s against 0.7 mm, 0.8 mm, 2.3 deg, 1.3 mm, 0.6 mm, 1.4 deg, as
+  docs/realistic.md holds them): the limit;
 * ``faults``: each fault of ``--faults`` on a run of 20 s: what the errors become.
 
 Prints a table per part and writes the JSON.
@@ -33,11 +35,13 @@ from omms.system.realtime import run_realtime
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
-#: The fault cases of docs/control-system.md: (label, --faults SPEC, duration s).
+#: The fault cases of docs/control-system.md: (label, --faults SPEC, duration s); each
+#: SETPOINT sent twice (the default) unless the label says once.
 FAULTS = (
     ("clean link", "", 20.0),
     ("loss 5 %", "loss=0.05", 20.0),
-    ("loss 20 %", "loss=0.2", 20.0),
+    ("loss 5 %, each SETPOINT once", "loss=0.05", 20.0),
+    ("loss 10 %", "loss=0.1", 20.0),
     ("bit errors 1e-4", "corrupt=1e-4", 20.0),
     ("bit errors 1e-3", "corrupt=1e-3", 20.0),
     ("latency 1 ms", "latency=0.001", 20.0),
@@ -50,11 +54,11 @@ FAULTS = (
 )
 
 
-def one(faults: str, duration: float, out: str) -> dict:
+def one(faults: str, duration: float, out: str, copies: int = 2) -> dict:
     """One real-time run; the figures that the tables show."""
     s = sc.load("realistic")
     t0 = time.perf_counter()
-    summ = run_realtime(s, out, duration=duration, faults=faults, figures=False)
+    summ = run_realtime(s, out, duration=duration, faults=faults, figures=False, copies=copies)
     wall = time.perf_counter() - t0
     tm, ag = summ["timing"], summ.get("agreement", {})
     m = summ["metrics"]
@@ -63,7 +67,7 @@ def one(faults: str, duration: float, out: str) -> dict:
         return round(m[name]["max"] * scale, 4)
     after = {r["signal"]: r for r in ag.get("margin", [])}
     return {
-        "faults": faults, "duration_s": duration, "wall_s": round(wall, 1),
+        "faults": faults, "setpoint_copies": copies, "duration_s": duration, "wall_s": round(wall, 1),
         "status": summ["status"],
         "period_ms": {k: (None if v is None else round(v * 1e3, 4))
                       for k, v in tm["period_s"].items()},
@@ -80,8 +84,14 @@ def one(faults: str, duration: float, out: str) -> dict:
                       for k, r in after.items()},
         "section_5_2": {r["signal"]: r["measured"] for r in ag.get("section_5_2", [])},
         "holds_5_2": ag.get("holds_5_2"), "holds_margin": ag.get("holds_margin"),
+        "holds_bounds": ag.get("holds_bounds"),
+        "bounds_after_10s": {r["signal"]: r["realtime"] for r in ag.get("bounds", [])},
         "events": tm["events"][:12],
     }
+
+
+def _yn(v) -> str:
+    return {True: "hold", False: "BROKEN", None: "n/a"}[v]
 
 
 def show(label: str, r: dict) -> None:
@@ -90,7 +100,8 @@ def show(label: str, r: dict) -> None:
     print(f"{label:34s} {r['status'][:40]:40s} period p50 {p['p50']:.3f} p99 {p['p99']:.3f} "
           f"max {p['max']:.3f} ms, missed {r['missed_deadlines']}; max e1 {e['e1']:.3f} "
           f"e2 {e['e2']:.3f} e4 {e['e4']:.3f} e5 {e['e5']:.3f} mm, e3 {e['e3']:.3f} "
-          f"e6 {e['e6']:.3f} deg; 5.2 bounds {'hold' if r['holds_5_2'] else 'broken'}",
+          f"e6 {e['e6']:.3f} deg; after 10 s: bounds {_yn(r['holds_bounds'])}, margin "
+          f"{_yn(r['holds_margin'])}; |rt - offline| within 5.2's X {_yn(r['holds_5_2'])}",
           flush=True)
 
 
@@ -113,16 +124,16 @@ def main(argv=None) -> int:
             res["clean"] = r
         if args.part in ("all", "loss"):
             res["loss"] = []
-            for rate in (0.05, 0.1, 0.2, 0.3, 0.4, 0.5):
+            for rate in (0.05, 0.06, 0.07, 0.08, 0.1, 0.12, 0.15, 0.2):
                 r = one(f"loss={rate:g}", args.duration, os.path.join(tmp, f"loss{rate:g}"))
                 show(f"loss {rate:.0%}, {args.duration:g} s", r)
                 res["loss"].append(r)
-                if not r["holds_5_2"] and rate > 0.05:
+                if r["holds_bounds"] is False and rate > 0.05:
                     break
         if args.part in ("all", "faults"):
             res["faults"] = []
             for label, spec, dur in FAULTS:
-                r = one(spec, dur, os.path.join(tmp, "f"))
+                r = one(spec, dur, os.path.join(tmp, "f"), 1 if "once" in label else 2)
                 r["label"] = label
                 show(label, r)
                 res["faults"].append(r)

@@ -59,3 +59,14 @@ def test_a_restart_is_re_based_on_the_prediction():
         tr.observe(k, true[k])
     tr.observe(6, 0.0, restarted=True)           # restarts exactly at tick 6
     assert abs((tr.predict(6) - true[6]) - (-acc)) < 1e-12
+
+
+def test_a_wrapping_counter_is_unwrapped():
+    # int32 counts near the top, moving up by 10**9 a tick: the counter wraps.
+    true = [2**31 - 3 * 10**9 + 10**9 * k for k in range(8)]
+    wire = [((c + 2**31) % 2**32) - 2**31 for c in true]
+    assert min(wire) < 0 < max(wire)
+    tr = EncoderTrack()
+    for k, c in enumerate(wire):
+        tr.observe(k, c)
+        assert tr.predict(k) == true[k]

@@ -58,19 +58,19 @@ def test_clean_run_writes_the_run_folder_and_timing(tmp_path):
     # The motors stop when the set-points stop, after the run, not during it.
     assert tm["watchdog_trips_during_run"] == 0 and tm["watchdog_trips_after_run"] == 6
     # It is the same system as the offline run: once the start's transient is over
-    # (0.5 s; in it the loop is at its most sensitive to the 1-2 ms the set-points take),
-    # the errors agree to within half the offline run's own range (the margins measured
-    # over 60 s are in benchmarks/realtime.py).
+    # (0.5 s; in it the loop is at its most sensitive to the 1-2 ms the set-points take)
+    # the two stay within the band by which the paper's experiment stayed within its
+    # simulation (Section 5.2: 0.7, 0.8, 1.3, 0.6 mm). The margins measured over 60 s at
+    # real-time speed are in benchmarks/realtime.py.
     data = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
     from omms.scenario import load as load_scenario
     from omms.simulation import simulate
     off = simulate(load_scenario(str(out / "scenario.toml")), duration=2.0)
     assert data.size == off.t.size
     late = off.t >= 0.5
-    for name in ("e1", "e2", "e4", "e5"):
+    for name, band in (("e1", 0.7e-3), ("e2", 0.8e-3), ("e4", 1.3e-3), ("e5", 0.6e-3)):
         assert np.all(np.isfinite(data[name]))
-        d = np.max(np.abs(data[name] - off[name])[late])
-        assert d < 0.5 * np.max(np.abs(off[name])[late]) + 1e-4, name
+        assert np.max(np.abs(data[name] - off[name])[late]) < band, name
     ag = json.loads((out / "agreement.json").read_text())
     assert [r["signal"] for r in ag["section_5_2"]][:6] == ["e1", "e2", "e3", "e4", "e5", "e6"]
     assert ag["holds_margin"] is None            # 2 s: nothing after 10 s to compare
@@ -162,8 +162,9 @@ def test_faults_run_to_the_end_and_are_seen(tmp_path, spec, check):
         assert on_wire > 0 and caught > 0
         assert bus["rejected_at_master"] == 0            # a damaged frame never passes as good
     elif check == "latency":
-        # A tick's answers cannot come back faster than the wire's two delays.
-        assert tm["link_latency_s"]["min"] >= 2 * 0.001
+        # A tick's answers cannot come back faster than the wire's two delays (1 ms of
+        # simulated time each way: 0.5 ms of the wall clock at twice real time).
+        assert tm["link_latency_s"]["min"] >= 2 * 0.001 / float(SPEED)
     elif check == "reset":
         assert "slave 4 restarted: its count re-based" in events
         assert "slave 2 restarted: its count re-based" in events

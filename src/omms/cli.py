@@ -149,7 +149,7 @@ def _cmd_realtime(args) -> int:
     summary = run_realtime(scen, out, duration=args.duration, speed=args.speed,
                            faults=args.faults or "", robot=args.robot,
                            figures=not args.no_figures, compare=not args.no_compare,
-                           reply_window=args.reply_window,
+                           reply_window=args.reply_window, copies=args.setpoint_copies,
                            progress=None if args.quiet else _realtime_progress(sys.stderr))
     if not args.quiet and sys.stderr.isatty():
         sys.stderr.write("\n")
@@ -166,6 +166,8 @@ def _cmd_realtime(args) -> int:
               + ("hold" if not bad else "broken for " + ", ".join(bad))
               + {None: "", True: "; max |e| after 10 s within the margin",
                  False: "; max |e| after 10 s outside the margin"}[ag["holds_margin"]]
+              + {None: "", True: ", and within Section 5.2's X",
+                 False: ", and not within Section 5.2's X"}[ag["holds_bounds"]]
               + " (agreement.md)", file=sys.stderr)
     print(out)
     if summary["status"].startswith("interrupted"):
@@ -249,6 +251,9 @@ def build_parser() -> argparse.ArgumentParser:
     rt.add_argument("--reply-window", type=float, default=0.5, metavar="F",
                     help="how long the master waits for a tick's answers, as a fraction of its "
                     "period (default: 0.5)")
+    rt.add_argument("--setpoint-copies", type=int, default=2, metavar="N",
+                    help="send each SETPOINT N times a tick (1-3; default 2: the bus has no "
+                    "acknowledgement, docs/control-system.md)")
     rt.add_argument("--no-compare", action="store_true",
                     help="skip the offline run of the same scenario (agreement.md)")
     rt.add_argument("--no-figures", action="store_true", help="skip the PNG figures")

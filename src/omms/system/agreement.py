@@ -9,6 +9,11 @@ Two measures, both over the times the two runs cover:
   agree within 20 % or an absolute floor (0.1 mm for e1, e2, e4, e5; 0.05 deg for e3,
   e6), whichever is larger.
 
+And one about the real-time run alone, **the bounds as docs/realistic.md holds them**:
+max |e_i| after 10 s within Section 5.2's X (e1 0.7 mm, e2 0.8 mm, e3 2.3 deg, e4 1.3 mm,
+e5 0.6 mm, e6 1.4 deg), the measure by which the ``realistic`` scenario "holds the
+experiment's bounds" (studies/realistic_seeds.py).
+
 With a clean link the runs differ only through timing (the master measures 1 ms before
 its tick and its set-points reach the slaves 1-3 ms after it; docs/control-system.md).
 """
@@ -66,9 +71,16 @@ def agreement(rt: SimulationResult, off: SimulationResult, after: float = 10.0) 
                        "offline": round(b * scale, 4), "allowed": round(allowed * scale, 4),
                        "unit": unit, "holds": bool(abs(a - b) <= allowed)})
     assessed = [r["holds"] for r in margin if r["holds"] is not None]
-    return {"after_s": after, "section_5_2": rows, "margin": margin,
+    bounds = []
+    for name, bound, scale, unit in PAPER_BOUNDS[:6]:
+        a = float(np.nanmax(np.abs(rt[name][:n][late]))) * scale if late.any() else None
+        bounds.append({"signal": name, "bound": bound, "realtime": None if a is None
+                       else round(a, 4), "unit": unit, "holds": None if a is None
+                       else bool(a <= bound)})
+    return {"after_s": after, "section_5_2": rows, "margin": margin, "bounds": bounds,
             "holds_5_2": all(r["holds"] for r in rows),
-            "holds_margin": all(assessed) if assessed else None}
+            "holds_margin": all(assessed) if assessed else None,
+            "holds_bounds": all(r["holds"] for r in bounds) if late.any() else None}
 
 
 def agreement_markdown(ag: dict, name: str) -> str:
@@ -92,5 +104,14 @@ def agreement_markdown(ag: dict, name: str) -> str:
         else:
             lines.append(f"| {r['signal']} | {r['realtime']:.4g} | {r['offline']:.4g} | "
                          f"{r['allowed']:.4g} | {r['unit']} | {'yes' if r['holds'] else 'no'} |")
+    lines += ["", f"## The real-time run alone: max \\|e\\| after {ag['after_s']:g} s within "
+              "Section 5.2's X (as docs/realistic.md)", "",
+              "| signal | bound | real time | unit | holds |", "|---|---|---|---|---|"]
+    for r in ag["bounds"]:
+        if r["holds"] is None:
+            lines.append(f"| {r['signal']} | {r['bound']} | - | {r['unit']} | not assessed |")
+        else:
+            lines.append(f"| {r['signal']} | {r['bound']} | {r['realtime']:.4g} | {r['unit']} | "
+                         f"{'yes' if r['holds'] else 'no'} |")
     return "\n".join(lines) + "\n"
 

@@ -17,7 +17,10 @@ Counts are in encoder counts (floats once predicted); ticks are the master's tic
 """
 from __future__ import annotations
 
-__all__ = ["EncoderTrack", "full_tick"]
+__all__ = ["EncoderTrack", "full_tick", "WRAP"]
+
+#: The slaves' encoder counters are int32: they wrap every 2^32 counts.
+WRAP = 2 ** 32
 
 
 def full_tick(low: int, k: int) -> int:
@@ -51,9 +54,16 @@ class EncoderTrack:
         return c1 + (c1 - c2) * (k - k1) / (k1 - k2)
 
     def observe(self, tick: int, raw: int, restarted: bool = False) -> None:
-        """A STATUS's ``raw`` count of ``tick``; ``restarted``: the slave counts from 0 again."""
+        """A STATUS's ``raw`` count of ``tick``; ``restarted``: the slave counts from 0 again.
+
+        The slave's counter is 32 bits and wraps; the count is unwrapped to the one
+        nearest the prediction.
+        """
         if restarted:
             self.offset = self.predict(tick) - raw
+        elif self.known:
+            miss = raw + self.offset - self.predict(tick)
+            self.offset -= WRAP * round(miss / WRAP)
         if self.known and tick <= self.known[-1][0]:
             return                       # older than what is known, or a duplicate
         self.known = (self.known + [(tick, raw + self.offset)])[-2:]

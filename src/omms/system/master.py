@@ -4,7 +4,8 @@ The master of Section 4.4 (a PIC18F452) runs the laws about every 10 ms. It know
 comes over its two links (docs/protocol.md): the slaves' encoder counts and mean outputs
 (STATUS), and the sensor board's ADC codes (SENSOR_REPORT). Each tick it
 
-1. sends SYNC(k) on both links and waits for the seven answers (at most ``reply_timeout``);
+1. sends SYNC(k) on both links and waits for the seven answers (at most its window,
+   :meth:`Master._window`);
 2. turns them into the measurement with the same kernels as the simulation
    (omms.kernels.sensing.process: encoders, rate estimators, odometry, the touch sensor's
    Eq. 47), adds what the slaves say acted over the last period, and computes the law (a
@@ -18,6 +19,7 @@ start, its end and what it saw, for the time series and ``timing.json``.
 """
 from __future__ import annotations
 
+import collections
 import gc
 import math
 import select
@@ -61,12 +63,15 @@ class Master:
     faults : FaultSpec
         The master's own faults (``master_stall``).
     reply_timeout : float
-        How long the master waits for a tick's answers, as a fraction of its period
-        (0.5: 5 ms of the 10 ms). It stops waiting as soon as all seven are in.
+        The longest the master waits for a tick's answers, as a fraction of its period
+        (0.5: 5 ms of the 10 ms). It stops waiting as soon as all seven are in, and once it
+        has seen how long they take, sooner (:meth:`_window`).
+    copies : int
+        How many times each SETPOINT is sent per tick (:meth:`_setpoints`).
     """
 
     def __init__(self, scenario, bus: str, sensors: str, duration: float, speed: float = 1.0,
-                 law=None, faults=None, reply_timeout: float = 0.5):
+                 law=None, faults=None, reply_timeout: float = 0.5, copies: int = 2):
         self.s = scenario
         self.speed = speed
         self.T = scenario.sim.dt_control
@@ -76,6 +81,7 @@ class Master:
         self._fds = [link.port.fileno() for link in self.links.values()]
         self.faults = faults
         self.reply_timeout = reply_timeout * self.T / speed
+        self.copies = copies
         self.K = engine.get(scenario.engine)
         run, _x0, st = pack.run_records(scenario, self.n + 1)
         self.run = run
@@ -92,6 +98,8 @@ class Master:
         self.missing = {"status": 0, "report": 0}
         self.resets = 0
         self.late = 0                 # answers that came after their tick's reply window
+        self.arrivals = collections.deque(maxlen=300)   # wall s from SYNC to each answer
+        self.sent = {}                # tick -> the six commands sent (u1..u3 V, tau1..3 N m)
         self.rejected = 0
         self.stalled = set()
         self.code = Status.RUNNING
@@ -179,6 +187,26 @@ class Master:
 
     # -- one tick ---------------------------------------------------------------
 
+    def _applied(self, k: int, i: int, st) -> float:
+        """What slave ``i`` applied over the period before tick ``k`` (V or N m), on average.
+
+        Its STATUS of tick ``k`` says it. Without it (lost, late), the latest STATUS's mean
+        shifted by how much the master's own command for the period changed since the
+        period that mean covers: the slave's feedback part is taken as unchanged, its
+        feed-forward as the master sent it. The observer of the disturbance
+        (omms.kernels.laws.observer) reads these; the last period's mean alone would tell
+        it that the command had not changed.
+        """
+        if st is None:
+            return 0.0
+        j = self.status_tick[i]
+        if j == k:
+            return float(st[1])
+        a, b = self.sent.get(k - 1), self.sent.get(j - 1)
+        if a is None or b is None:
+            return float(st[1])
+        return float(st[1]) + a[i] - b[i]
+
     def _observe(self, a: int, tick: int, st: tuple) -> None:
         """A STATUS of slave ``a`` answering SYNC ``tick``."""
         i = pr.SLAVES.index(a)
@@ -196,8 +224,24 @@ class Master:
             self.events.append((tick * self.T, f"slave {a} restarted: its count re-based"))
         self.tracks[i].observe(tick, int(st[0]), restarted)
 
-    def _collect(self, k: int, deadline: float) -> None:
-        """The answers to SYNC ``k`` until ``deadline`` (perf_counter s) or all seven in."""
+    def _window(self) -> float:
+        """How long (wall s) to wait for a tick's answers: adaptive, at most the reply window.
+
+        1.5 times the 95th percentile of how long the answers of the last 300 took, plus
+        0.3 ms, and at least a tenth of a period: on a clean link about 2 ms, so that a
+        lost answer delays the set-points by that much, not by the whole window (5 ms),
+        while a slow link (added latency) is waited for.
+        """
+        a = self.arrivals
+        if len(a) < 50:
+            return self.reply_timeout
+        p95 = sorted(a)[int(0.95 * (len(a) - 1))]
+        floor = 0.1 * self.T / self.speed
+        return min(self.reply_timeout, max(floor, 1.5 * p95 + 0.0003 / self.speed))
+
+    def _collect(self, k: int, t_sync: float, deadline: float) -> None:
+        """The answers to SYNC ``k`` (sent at ``t_sync``) until ``deadline`` (perf_counter
+        s) or all seven in."""
         fresh = set()
         self._heard = False
         board = False
@@ -215,6 +259,7 @@ class Master:
                             self.late += 1       # the answer to an earlier SYNC: still data
                         else:
                             fresh.add(fr.addr)
+                            self.arrivals.append(time.perf_counter() - t_sync)
                         self._observe(fr.addr, tick, st)
                     elif fr.type == pr.SENSOR_REPORT and fr.addr == pr.BOARD:
                         try:
@@ -225,6 +270,7 @@ class Master:
                         if rep[0] == k:
                             self.report = rep
                             board = True
+                            self.arrivals.append(time.perf_counter() - t_sync)
                         else:
                             self.late += 1
                     elif fr.type == pr.ERROR:
@@ -292,10 +338,10 @@ class Master:
         t_sync = time.perf_counter()
         bus.send(pr.BROADCAST, pr.SYNC, pr.pack(pr.SYNC, k))
         sen.send(pr.BROADCAST, pr.SYNC, pr.pack(pr.SYNC, k))
-        self._collect(k, t_sync + self.reply_timeout)
+        self._collect(k, t_sync, t_sync + self._window())
         t_replies = time.perf_counter()
         st = [self.status[a] for a in pr.SLAVES]
-        means = [float(s_[1]) if s_ is not None else 0.0 for s_ in st]
+        means = [self._applied(k, i, s_) for i, s_ in enumerate(st)]
         flags = [int(s_[2]) if s_ is not None else pr.FLAG_NO_SETPOINT for s_ in st]
         counts = [tr.predict(k) for tr in self.tracks]
         rep = self.report
@@ -319,6 +365,8 @@ class Master:
                     self.resets += 1
                     self.events.append((t, f"RESET to slave {a} (it reported a watchdog trip)"))
             self._setpoints(cmd, sp, y.q_WC[2])
+            self.sent[k] = (*cmd.u, *cmd.tau)
+            self.sent.pop(k - 20, None)
         end = time.perf_counter()
         self.log.append({"k": k, "start": start, "sync": t_sync, "replies": t_replies,
                          "end": end, "fresh": len(self._fresh), "report": rep is not None,
@@ -326,8 +374,15 @@ class Master:
                          "clipped": sum(clipped)})
 
     def _setpoints(self, cmd: Command, sp, phi: float) -> None:
-        """The six SETPOINT frames of a tick (docs/protocol.md, "SETPOINT")."""
-        bus = self.links["bus"]
+        """The six SETPOINT frames of a tick (docs/protocol.md, "SETPOINT"), ``copies`` times.
+
+        The bus has no acknowledgement (I2C's ACK bit, which would let the master resend):
+        a lost SETPOINT leaves its slave on the last one for a whole period, which costs the
+        tracking more than any other lost frame. So each goes out ``copies`` times, all six
+        then all six again (a burst of noise rarely takes both copies of one); a slave takes
+        whichever arrives.
+        """
+        frames = []
         if self.slaves_on:
             m = self.ctl.model
             B = wheel_matrix(*wheel_directions(phi), m.L)
@@ -335,14 +390,19 @@ class Master:
             for i in range(3):
                 rate = (B[3 * i] * v[0] + B[3 * i + 1] * v[1] + B[3 * i + 2] * v[2]) / m.r
                 slope = (B[3 * i] * a[0] + B[3 * i + 1] * a[1] + B[3 * i + 2] * a[2]) / m.r
-                bus.send(pr.WHEELS[i], pr.SETPOINT, pr.pack(pr.SETPOINT, cmd.u[i], rate, slope))
+                frames.append((pr.WHEELS[i], pr.pack(pr.SETPOINT, cmd.u[i], rate, slope)))
             for i in range(3):
-                bus.send(pr.JOINTS[i], pr.SETPOINT,
-                         pr.pack(pr.SETPOINT, cmd.tau[i], sp.dtheta[i], sp.ddtheta[i]))
+                frames.append((pr.JOINTS[i], pr.pack(pr.SETPOINT, cmd.tau[i], sp.dtheta[i],
+                                                     sp.ddtheta[i])))
         else:
             for i in range(3):
-                bus.send(pr.WHEELS[i], pr.SETPOINT, pr.pack(pr.SETPOINT, cmd.u[i], 0.0, 0.0))
-                bus.send(pr.JOINTS[i], pr.SETPOINT, pr.pack(pr.SETPOINT, cmd.tau[i], 0.0, 0.0))
+                frames.append((pr.WHEELS[i], pr.pack(pr.SETPOINT, cmd.u[i], 0.0, 0.0)))
+            for i in range(3):
+                frames.append((pr.JOINTS[i], pr.pack(pr.SETPOINT, cmd.tau[i], 0.0, 0.0)))
+        bus = self.links["bus"]
+        for _ in range(self.copies):
+            for addr, payload in frames:
+                bus.send(addr, pr.SETPOINT, payload)
 
     # -- the run ------------------------------------------------------------------
 

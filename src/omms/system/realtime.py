@@ -60,7 +60,8 @@ def check(scenario) -> None:
 
 def run_realtime(scenario, out: str, duration: float | None = None, speed: float = 1.0,
                  faults: str = "", robot: str = "sim", law=None, figures: bool = True,
-                 progress=None, compare: bool = True, reply_window: float = 0.5) -> dict:
+                 progress=None, compare: bool = True, reply_window: float = 0.5,
+                 copies: int = 2) -> dict:
     """Run ``scenario`` on the control system in real time; write ``out``; return the summary.
 
     Parameters
@@ -81,7 +82,9 @@ def run_realtime(scenario, out: str, duration: float | None = None, speed: float
         Also run the scenario offline (``omms run``, same seed and duration) and write
         ``agreement.json`` and ``agreement.md`` (omms.system.agreement).
     reply_window : float
-        How long the master waits for a tick's answers, as a fraction of its period.
+        The longest the master waits for a tick's answers, as a fraction of its period.
+    copies : int
+        How many times the master sends each SETPOINT per tick (omms.system.master).
     """
     from ..report import write_result
     if robot not in ROBOTS:
@@ -90,6 +93,8 @@ def run_realtime(scenario, out: str, duration: float | None = None, speed: float
         raise ConfigError("--speed", "must be > 0")
     if not 0.05 <= reply_window <= 0.9:
         raise ConfigError("--reply-window", "must be between 0.05 and 0.9 of the period")
+    if copies not in (1, 2, 3):
+        raise ConfigError("--setpoint-copies", f"must be 1, 2 or 3 (got {copies})")
     scenario = dataclasses.replace(scenario, plant=ROBOTS[robot])
     check(scenario)
     fspec = parse_faults(faults)
@@ -120,7 +125,7 @@ def run_realtime(scenario, out: str, duration: float | None = None, speed: float
     master = None
     try:
         master = Master(scenario, bus_path, sen_path, duration, speed, law=law, faults=fspec,
-                        reply_timeout=reply_window)
+                        reply_timeout=reply_window, copies=copies)
         master.warm()
         master.start(timeout=max(30.0, 5.0 / speed))   # the robot compiles its kernels first
         master.run_loop(progress)

@@ -239,7 +239,9 @@ class Robot:
                 self.events.append((self.t, f"slave {addr} restarted"))
         self._deliver()
         counts = self._counts()
-        out = [sl.step(c - b) for sl, c, b in zip(self.slaves, counts, self.count_base)]
+        # The counters are int32 and wrap (a diverging plant can turn a wheel that far).
+        out = [sl.step(((c - b + 2 ** 31) % 2 ** 32) - 2 ** 31)
+               for sl, c, b in zip(self.slaves, counts, self.count_base)]
         for i, sl in enumerate(self.slaves):
             n = sl.watchdog_trips
             if n > self.trips_seen[i]:
