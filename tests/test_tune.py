@@ -220,6 +220,8 @@ def test_dask_cluster_same_study(tmp_path, capsys):
     (["--vary", "controller.gains.Q=uniform(1,2)", "--bounds", "e3,e7"], "--bounds",
      "some of e1, e2"),
     (["--vary", "controller.gains.Q=uniform(1,2)", "--bounds", ","], "--bounds", "got none"),
+    (["--vary", "controller.gains.Q=uniform(1,2)", "--bounds", "e1,theta2"], "--bounds",
+     "for a scenario on the MuJoCo twin"),
 ])
 def test_bad_inputs_one_line(tmp_path, capsys, args, field, reason):
     out = tmp_path / "study"
@@ -301,3 +303,54 @@ def test_a_scenario_without_actuator_limits_tunes_without_the_chattering_penalty
     assert code == 0, capsys.readouterr().err
     rows = list(csv.DictReader(open(tmp_path / "b" / "trials.csv")))
     assert rows[0]["state"] == "COMPLETE" and float(rows[0]["objective"]) < 1e3
+
+
+def test_joint_angle_bounds_on_the_twin_against_the_analytic_plant():
+    """On the twin a run's row carries Section 5.2's other three bounds: max |theta_i -
+    theta_i,sim| after the transient, theta_i,sim from the same scenario and seed on the
+    analytic plant; on the analytic plant (where the run is the simulation) it does not."""
+    import dataclasses
+
+    import numpy as np
+    pytest.importorskip("mujoco")
+    import omms
+    from omms import scenario as sc
+    from omms.tune import FAILURE, Objective, run_metrics, run_value
+    twin = sc.load("experiment_realistic")
+    row = run_metrics(twin, 0, {}, 3.0, 1.0)
+    assert row["status"] == "completed"
+    a = omms.simulate(twin, duration=3.0)
+    b = omms.simulate(dataclasses.replace(twin, plant="analytic"), duration=3.0)
+    late = a.t >= 1.0
+    for i, bound_deg in zip((1, 2, 3), (2.1, 1.7, 1.8)):
+        want = float(np.max(np.abs(a[f"theta{i}"] - b[f"theta{i}"])[late]))
+        assert want > 0                       # the twin is not the analytic plant
+        assert row[f"theta{i}_max"] == pytest.approx(want, rel=1e-9)
+        assert row[f"theta{i}_ratio"] == pytest.approx(want / np.radians(bound_deg), rel=1e-9)
+    # --bounds with a joint angle judges it; on the analytic plant a row has none.
+    ob = Objective(bounds=("theta2",), saturation_weight=0.0, chattering_weight=0.0)
+    assert run_value(row, ob) == pytest.approx(row["theta2_ratio"])
+    flat = run_metrics(sc.load("realistic_ideal_sensors"), 1, {}, 3.0, 1.0)
+    assert not any(k.startswith("theta") for k in flat)
+    assert run_value(flat, ob) == FAILURE
+
+
+def test_a_study_on_the_twin_validates_all_nine_bounds(tmp_path, capsys):
+    """--bounds with the joint angles on the twin: the trials table, validation.json and
+    validation.md carry all nine of Section 5.2's bounds."""
+    pytest.importorskip("mujoco")
+    out = tmp_path / "twin"
+    nine = "e1,e2,e3,e4,e5,e6,theta1,theta2,theta3"
+    code = main(["tune", "experiment_realistic", "--trials", "1", "--seeds", "1",
+                 "--holdout", "1", "--duration", "3", "--transient", "1", "--workers", "1",
+                 "--vary", "controller.gains.Q=loguniform(10,100)", "--bounds", nine,
+                 "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    val = json.loads((out / "validation.json").read_text())
+    assert set(val["bounds_held"]) == set(nine.split(","))
+    for part in ("tuning", "holdout", "untuned_holdout"):
+        assert all(val[part]["ratios"][f"theta{i}"] > 0 for i in (1, 2, 3)), part
+    md = (out / "validation.md").read_text()
+    assert "| worst theta3 / bound |" in md and "analytic plant on the same seed" in md
+    row = next(csv.DictReader(open(out / "trials.csv")))
+    assert float(row["theta1_ratio"]) == pytest.approx(val["tuning"]["ratios"]["theta1"])

@@ -65,14 +65,17 @@ class DisturbanceSpec:
 
 
 def draw_friction_samples(spec: DisturbanceSpec, n_steps: int, rng: np.random.Generator,
-                          dt: float = 0.01) -> np.ndarray:
+                          dt: float = 0.01, ou_filter=None) -> np.ndarray:
     """Normalised friction samples ``(n_steps, 6)`` in [-1, 1], one row per control period.
 
     Columns 0-2 scale ``f_M``, columns 3-5 scale ``f_A``.  Models that are not
     random return zeros and draw nothing, so they do not consume the stream.
     ``dt`` (s) is the control period, the hold time of each sample.  The
     ``slip`` model's samples are an Ornstein-Uhlenbeck process of unit
-    variance (not bounded; the plant clips the total force).
+    variance (not bounded; the plant clips the total force). ``ou_filter`` is the
+    recursion :func:`omms.kernels.plant.ou_filter` as an engine has it (the compiled
+    one takes 0.2 ms where the numpy loop took 0.2-0.3 s of a 1 s realistic run); by
+    default the reference one.
     """
     if spec.friction == "random":
         return rng.uniform(-1.0, 1.0, size=(n_steps, 6))
@@ -81,10 +84,8 @@ def draw_friction_samples(spec: DisturbanceSpec, n_steps: int, rng: np.random.Ge
     if spec.friction == "slip":
         a = np.exp(-dt / spec.correlation_time)
         xi = rng.standard_normal(size=(n_steps, 6))
-        out = np.empty((n_steps, 6))
-        out[0] = xi[0]
         g = np.sqrt(1.0 - a * a)
-        for k in range(1, n_steps):
-            out[k] = a * out[k - 1] + g * xi[k]
-        return out
+        if ou_filter is None:
+            from .kernels.plant import ou_filter
+        return ou_filter(xi, float(a), float(g), np.empty((n_steps, 6)))
     return np.zeros((n_steps, 6))

@@ -1396,7 +1396,7 @@ def _study_section(study: _Study, failure: float) -> str:
 def _validation_section(study: _Study) -> str:
     """The best trial on held-out seeds against the untuned scenario on the same seeds:
     each bound's worst ratio, and whether it holds."""
-    from .tune import BOUNDS
+    from .tune import BOUNDS, JOINT_BOUNDS
     v = study.validation
     if v is None:
         why = ("the study ran with --holdout 0" if study.summary is not None
@@ -1412,7 +1412,9 @@ def _validation_section(study: _Study) -> str:
             f"tuned, held-out {_seeds(ho.get('seeds'))}", "bound", "tuned holds, held out"]
     rows = [[_e(v.get("objective", "objective"))]
             + [_e(_fmt(_number(c.get("objective")))) for c in cols] + ["", ""]]
-    for name, bound, _scale, unit in BOUNDS:
+    for name, bound, _scale, unit in BOUNDS + JOINT_BOUNDS:
+        if name.startswith("theta") and name not in held:
+            continue                   # judged on the twin only (against the analytic plant)
         rows.append([f"worst {_e(name)} / bound"]
                     + [_ratio_cell((c.get("ratios") or {}).get(name)) for c in cols]
                     + [_e(f"{bound:g} {unit}"), _holds(held.get(name))])
@@ -1437,9 +1439,12 @@ def _validation_section(study: _Study) -> str:
 def _trials_section(study: _Study, failure: float) -> str:
     ranked = _ranked(study.trials)
     shown = ranked[:TOP_TRIALS]
-    ratios = [f"e{i}_ratio" for i in range(1, 7)]
+    names = [f"e{i}" for i in range(1, 7)] + [
+        f"theta{i}" for i in range(1, 4) if any(t.get(f"theta{i}_ratio") not in (None, "")
+                                                for t in study.trials)]
+    ratios = [f"{n}_ratio" for n in names]
     head = (["trial", "state", "objective"] + [_e(p) for p in study.params]
-            + [f"e<sub>{i}</sub> / bound" for i in range(1, 7)]
+            + [f"{n[:-1]}<sub>{n[-1]}</sub> / bound" for n in names]
             + ["saturation", "chattering [1/s]", "failed runs", "wall time [s]"])
     rows = []
     for t in shown:

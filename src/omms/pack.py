@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from . import engine
 from .disturbance import DisturbanceSpec, draw_friction_samples
 from .kernels import adc, arm, endeffector
 from .kernels.records import (Applied, Command, Controller, Disturbance, DisturbanceMode,
@@ -234,7 +235,8 @@ def run_records(scenario, n: int, friction: bool = True):
     tk = np.arange(n + 1) * T
     ref = _reference_table(scenario.path, int(n), T)
     rng = np.random.default_rng(scenario.seed)
-    samples = draw_friction_samples(scenario.disturbance, n + 1, rng, T)
+    samples = draw_friction_samples(scenario.disturbance, n + 1, rng, T,
+                                    engine.get(scenario.engine).plant.ou_filter)
     if not friction:
         samples = np.zeros_like(samples)
     true = robot_record(scenario.robot)

@@ -74,7 +74,7 @@ from .config import ConfigError
 from .experiment import PAPER_BOUNDS
 from .scenario import Scenario, apply_overrides, dumps
 
-__all__ = ["FAILURE", "OBJECTIVES", "Objective", "Param", "TuneResult", "parse_space",
+__all__ = ["FAILURE", "OBJECTIVES", "BOUNDS", "JOINT_BOUNDS", "Objective", "Param", "TuneResult", "parse_space",
            "run_metrics", "run_value", "aggregate", "tune"]
 
 #: Objective of a trial with a failed or early-stopped run (and the most any trial gets).
@@ -85,6 +85,11 @@ OBJECTIVES = ("worst_ratio", "quantile_ratio")
 QUANTILE = 0.8
 #: Section 5.2's bounds on the tracking errors (name, bound, display scale, unit).
 BOUNDS = tuple(b for b in PAPER_BOUNDS if b[0].startswith("e"))
+#: Section 5.2's bounds on the joint angles, against the analytic simulation of the same
+#: scenario: judged on the MuJoCo twin only (on the analytic plant the run is the simulation).
+JOINT_BOUNDS = tuple(b for b in PAPER_BOUNDS if b[0].startswith("theta"))
+#: The tracking errors' names (always in a trial's ratios; the joint angles only on the twin).
+BOUNDS_OF_E = tuple(b[0] for b in BOUNDS)
 #: Fewest complete trials for an importance plot.
 MIN_IMPORTANCE_TRIALS = 5
 #: Most trials in flight at once (their runs share the workers).
@@ -112,6 +117,8 @@ class Objective:
         The errors whose ratios J_run takes the largest of (default all six, e1..e6): a
         bound that no gain can move (a start placement that odometry cannot see) would
         otherwise hide the rest (docs/tuning.md). The validation still reports all six.
+        ``theta1..3`` (the joint angles against the analytic simulation, Section 5.2's
+        other three bounds) can be added for a scenario on the MuJoCo twin.
     """
 
     name: str = "worst_ratio"
@@ -131,7 +138,7 @@ class Objective:
         if not (math.isfinite(self.transient) and self.transient >= 0):
             raise ConfigError("--transient", f"must be a finite time >= 0 s "
                               f"(got {self.transient:g})")
-        names = [b[0] for b in BOUNDS]
+        names = [b[0] for b in BOUNDS + JOINT_BOUNDS]
         bad = [b for b in self.bounds if b not in names]
         if bad or not self.bounds or len(set(self.bounds)) != len(self.bounds):
             raise ConfigError("--bounds", f"must name some of {', '.join(names)}, each once "
@@ -217,7 +224,10 @@ def run_metrics(scen: Scenario, run_id: int, drawn: dict, duration: float | None
     Keys: ``run``, ``seed``, ``status``, ``reason``, ``wall_time_s``, ``{e}_max`` (max
     |e_i| from ``transient`` s on, m or rad), ``{e}_ratio`` (that over its bound),
     ``saturation`` (fraction of control steps with an actuator clipped) and
-    ``chattering`` (1/s).
+    ``chattering`` (1/s). On the MuJoCo twin also ``theta{i}_max`` and ``theta{i}_ratio``:
+    max |theta_i - theta_i,sim| (rad) from ``transient`` s on, ``theta_i,sim`` the joint
+    angle of the same scenario and seed on the analytic plant (Section 5.2's joint-angle
+    bounds, as omms.experiment.experiment_table judges them over a whole run).
     """
     from .simulation import simulate
     t0 = time.perf_counter()
@@ -230,6 +240,17 @@ def run_metrics(scen: Scenario, run_id: int, drawn: dict, duration: float | None
         m = float(np.max(np.abs(x))) if x.size else float("nan")
         row[f"{name}_max"] = m
         row[f"{name}_ratio"] = m / (bound / scale)
+    if scen.plant != "analytic" and t.size:
+        # The simulation the experiment is held against: the analytic plant, same
+        # scenario and seed, over the same time (about 1 % of a twin run's cost).
+        sim = simulate(dataclasses.replace(scen, plant="analytic"), duration=float(t[-1]))
+        n = min(t.size, sim.t.size)
+        late_n = late[:n]
+        for name, bound, scale, _unit in JOINT_BOUNDS:
+            d = (np.asarray(res[name])[:n] - np.asarray(sim[name])[:n])[late_n]
+            m = float(np.max(np.abs(d))) if d.size else float("nan")
+            row[f"{name}_max"] = m
+            row[f"{name}_ratio"] = m / (bound / scale)
     row["saturation"] = float(np.count_nonzero(np.asarray(res["nsat"]) > 0) / max(t.size, 1))
     span = float(t[late][-1] - t[late][0]) if late.sum() > 1 else 0.0
     limits = ([scen.actuators.wheel_voltage_limit] * 3
@@ -253,7 +274,9 @@ def run_value(row: dict, objective: Objective) -> float:
     ratios = [row.get(f"{b[0]}_ratio", float("nan")) for b in BOUNDS]
     if not all(math.isfinite(r) for r in ratios):   # max() would pass over a NaN
         return FAILURE
-    ratios = [row[f"{b}_ratio"] for b in objective.bounds]
+    ratios = [row.get(f"{b}_ratio", float("nan")) for b in objective.bounds]
+    if not all(math.isfinite(r) for r in ratios):   # a joint bound the run did not judge
+        return FAILURE
     j = max(ratios)
     # A penalty of weight 0 is left out, not multiplied: its index may be undefined (the
     # chattering index of a scenario whose actuators have no limits is NaN).
@@ -285,7 +308,8 @@ def _evaluation(rows: list[dict], objective: Objective) -> dict:
         return float(max(xs)) if xs else None
     return {"objective": aggregate(values, objective),
             "seeds": [int(r["seed"]) for r in rows], "values": values,
-            "ratios": {b[0]: worst(f"{b[0]}_ratio") for b in BOUNDS},
+            "ratios": {b[0]: worst(f"{b[0]}_ratio") for b in BOUNDS + JOINT_BOUNDS
+                       if b[0] in BOUNDS_OF_E or any(f"{b[0]}_ratio" in r for r in ok)},
             "saturation": worst("saturation"), "chattering": worst("chattering"),
             "failed_runs": len(rows) - len(ok),
             "failures": sorted({f"seed {r['seed']}: {r.get('reason') or r.get('status')}"
@@ -380,7 +404,14 @@ def _check_space(base: Scenario, params, duration) -> None:
 
 
 def _check_objective(base: Scenario, objective: Objective) -> None:
-    """A chattering penalty needs an actuator limit to count full swings against."""
+    """A chattering penalty needs an actuator limit to count full swings against; a
+    joint-angle bound, a plant other than the analytic one to judge against it."""
+    joints = [b for b in objective.bounds if b.startswith("theta")]
+    if joints and base.plant == "analytic":
+        raise ConfigError("--bounds", f"{','.join(joints)}: Section 5.2 judges the joint "
+                          "angles against the analytic simulation, and on "
+                          f"plant = 'analytic' '{base.name}' is that simulation; they are "
+                          "for a scenario on the MuJoCo twin")
     a = base.actuators
     if objective.chattering_weight and not (a.wheel_voltage_limit > 0
                                             or any(v > 0 for v in a.joint_torque_limit)):
@@ -681,7 +712,9 @@ def _write_trials(path: str, all_t, params) -> None:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     names = [p.name for p in params]
-    bounds = [b[0] for b in BOUNDS]
+    # The joint angles' columns only where a trial judged them (a study on the twin).
+    bounds = [b[0] for b in BOUNDS] + [b[0] for b in JOINT_BOUNDS if any(
+        b[0] in (t.user_attrs.get("ratios") or {}) for t in all_t)]
     w.writerow(["number", "state", "objective", *names, *[f"{b}_ratio" for b in bounds],
                 "saturation", "chattering", "failed_runs", "duration_s"])
     for t in all_t:
@@ -798,7 +831,9 @@ def _validation_md(v: dict) -> str:
              "|---|---|---|---|---|---|",
              f"| {v['objective']} | {f(tu['objective'])} | {f(un.get('objective'))} | "
              f"{f(ho['objective'])} | | |"]
-    for name, bound, _scale, unit in BOUNDS:
+    for name, bound, _scale, unit in BOUNDS + JOINT_BOUNDS:
+        if name not in v["bounds_held"]:
+            continue                            # a joint angle, on the analytic plant
         ht = (tu.get("ratios") or {}).get(name)
         hh = ho["ratios"].get(name)
         hu = un["ratios"].get(name)
@@ -812,7 +847,10 @@ def _validation_md(v: dict) -> str:
               f"{ho['failed_runs']} | | |", "",
               "Ratios are max |e_i| after the transient (true errors) over Section 5.2's bound; "
               "below 1 the bound holds on every seed. The untuned column is the study's "
-              "scenario with its own gains on the same held-out seeds.", ""]
+              "scenario with its own gains on the same held-out seeds."
+              + (" The joint angles' ratios are max |theta_i - theta_i,sim| after the "
+                 "transient, theta_i,sim from the analytic plant on the same seed."
+                 if any(k.startswith("theta") for k in v["bounds_held"]) else ""), ""]
     if ho.get("failures"):
         lines += ["Held-out failures: " + "; ".join(ho["failures"]), ""]
     return "\n".join(lines)

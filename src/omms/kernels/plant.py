@@ -28,8 +28,8 @@ import math
 from . import arm, coupling, kernel, platform
 from .records import Friction, State
 
-__all__ = ["q_WC", "dq_WC", "theta", "dtheta", "wheels", "friction_forces",
-           "disturbance_vector", "arm_disturbance", "slip_wheel_rates", "rhs", "rk4"]
+__all__ = ["q_WC", "dq_WC", "theta", "dtheta", "wheels", "ou_filter", "friction_forces",
+           "disturbance_vector", "arm_disturbance", "slip_wheel_rates", "rhs", "rhs_given", "rk4"]
 
 
 @kernel
@@ -60,6 +60,25 @@ def dtheta(x):
 def wheels(x):
     """Wheel angles of a State, rad."""
     return (x.wheel1, x.wheel2, x.wheel3)
+
+
+@kernel
+def ou_filter(xi, a: float, g: float, out):
+    """The friction samples' Ornstein-Uhlenbeck recursion, column by column, into ``out``.
+
+    ``out[0] = xi[0]`` and ``out[k] = a out[k-1] + g xi[k]`` for ``(n, m)`` arrays of
+    unit normal draws ``xi`` (``a = exp(-T / tau)``, ``g = sqrt(1 - a^2)``: a process of
+    unit variance sampled every ``T``). Compiled, it is the same arithmetic as the
+    numpy recursion it replaces (omms.disturbance.draw_friction_samples), bit for bit,
+    in a thousandth of its time.
+    """
+    n, m = xi.shape
+    for j in range(m):
+        out[0, j] = xi[0, j]
+    for k in range(1, n):
+        for j in range(m):
+            out[k, j] = a * out[k - 1, j] + g * xi[k, j]
+    return out
 
 
 @kernel
@@ -174,6 +193,16 @@ def slip_wheel_rates(x, S, C, dq, u, fM, p):
 def rhs(t: float, x, u, p):
     """State derivative ``dx/dt`` of the OMMS (Eqs. 12 and 18), laid out as a State.
 
+    The arm disturbance at ``t`` is :func:`arm_disturbance`; :func:`rhs_given` is the
+    same derivative with it given (RK4 shares it between its two mid-point stages).
+    """
+    return rhs_given(t, x, u, p, arm_disturbance(t, p.disturbance))
+
+
+@kernel(inline=True)
+def rhs_given(t: float, x, u, p, taud):
+    """The derivative of :func:`rhs` with the arm disturbance ``taud`` (N m) given.
+
     The platform and arm are decoupled, as in the paper's models (the arm's
     reaction on the platform is part of what the paper calls disturbance), unless
     ``p.robot.coupled`` (``robot.coupled``): then they act on each other as in
@@ -181,7 +210,8 @@ def rhs(t: float, x, u, p):
     on top. The wheel angles turn at Eq. 6's speeds, or, with ``p.wheels.on``, as wheels
     that slip (:func:`slip_wheel_rates`, omms.wheels); the motion does not depend on them.
     Scalar code: the heading's sines and cosines are computed once for friction,
-    dynamics and wheel speeds.
+    dynamics and wheel speeds. ``taud`` is the arm disturbance ``tau_1d(t)`` (N m), the
+    value of :func:`arm_disturbance` at ``t``.
     """
     rb = p.robot
     L = rb.L
@@ -190,7 +220,6 @@ def rhs(t: float, x, u, p):
     fM, fA = friction_forces(S, C, dq, u.n_M, u.n_A, p.disturbance, L)
     fd = platform.friction_disturbance(S, C, fM, fA, L)
     ddq = platform.platform_acceleration(S, C, dq, u.u, fd, rb.m, rb.I, L, rb.alpha, rb.beta)
-    taud = arm_disturbance(t, p.disturbance)
     tau = (u.tau[0] - taud[0], u.tau[1] - taud[1], u.tau[2] - taud[2])
     if rb.coupled:
         ddq, ddth = _coupled(x, tau, ddq, rb)
@@ -245,11 +274,15 @@ def rk4(t: float, x, u, p, h: float, n_sub: int):
     """Advance State ``x`` by ``n_sub`` classical Runge-Kutta steps of ``h`` (s), ``u`` held."""
     hh = 0.5 * h
     h6 = h / 6.0
+    d = p.disturbance
     for k in range(n_sub):
         tk = t + k * h
+        # The two mid-point stages share their time, so they share tau_1d: one sine and
+        # cosine pair less per step, the same numbers.
+        mid = arm_disturbance(tk + hh, d)
         k1 = rhs(tk, x, u, p)
-        k2 = rhs(tk + hh, _axpy(x, hh, k1), u, p)
-        k3 = rhs(tk + hh, _axpy(x, hh, k2), u, p)
+        k2 = rhs_given(tk + hh, _axpy(x, hh, k1), u, p, mid)
+        k3 = rhs_given(tk + hh, _axpy(x, hh, k2), u, p, mid)
         k4 = rhs(tk + h, _axpy(x, h, k3), u, p)
         x = _axpy(x, h6, _rk4_slope(k1, k2, k3, k4))
     return x
