@@ -3,14 +3,15 @@
 Usage::
 
     python benchmarks/tune.py [--trials 4] [--seeds 5] [--scenario realistic]
-                              [--workers W] [--duration S] [--json FILE]
+                              [--workers W] [--duration S] [--prune] [--json FILE]
 
 Runs ``omms tune`` (through :func:`omms.tune.tune`, the CLI's code) into a fresh temporary
 folder with no held-out validation, after warming the kernels in this process, and
 prints: the wall time of the study, full runs per second, the wall time of one run alone
 in this process (the floor a run costs), and the time 200 x 5 runs would take at the
-measured rate (the issue's target: under 120 s on this 2-core machine). ``--json`` also
-writes these numbers.
+measured rate (the issue's target: under 120 s on this 2-core machine). ``--prune`` runs
+the study as ``omms tune --prune`` (fewer and shorter runs; the counts are printed).
+``--json`` also writes these numbers.
 """
 from __future__ import annotations
 
@@ -37,6 +38,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--duration", type=float, default=None,
                     help="simulated s per run (default: the path's full time)")
+    ap.add_argument("--prune", action="store_true",
+                    help="omms tune --prune: stop what cannot beat the best trial")
     ap.add_argument("--json", metavar="FILE")
     args = ap.parse_args(argv)
     base = sc.load(args.scenario)
@@ -48,13 +51,17 @@ def main(argv=None) -> dict:
         t0 = time.perf_counter()
         res = tune(base, args.trials, os.path.join(tmp, "study"), VARY, seeds=args.seeds,
                    objective=Objective(), workers=args.workers, duration=args.duration,
-                   holdout=0, notify=lambda m: None)
+                   holdout=0, notify=lambda m: None, prune=args.prune)
         wall = time.perf_counter() - t0
     runs = args.trials * args.seeds
     rate = runs / wall
+    pr = res.summary.get("pruning") or {}
     out = {"scenario": args.scenario, "trials": args.trials, "seeds": args.seeds,
            "workers": args.workers, "simulated_s_per_run": float(one.t[-1]),
            "one_run_s": round(t_one, 3), "study_wall_s": round(wall, 2),
+           "prune": args.prune, "trials_pruned": pr.get("pruned_now", 0),
+           "runs_started": res.summary.get("runs_now"),
+           "runs_stopped_early": pr.get("stopped_runs_now", 0),
            "runs_per_s": round(rate, 3), "best_value": res.best_value,
            "extrapolated_200x5_s": round(1000 / rate, 1),
            "ideal_200x5_s": round(1000 * t_one / args.workers, 1),
@@ -62,6 +69,9 @@ def main(argv=None) -> dict:
     print(f"{args.trials} trials x {args.seeds} seeds of '{args.scenario}' "
           f"({out['simulated_s_per_run']:.0f} s each) on {args.workers} workers: "
           f"{wall:.1f} s, {rate:.2f} runs/s; one run alone {t_one:.2f} s")
+    if args.prune:
+        print(f"pruned: {out['trials_pruned']} of {args.trials} trials; "
+              f"{out['runs_started']} runs started, {out['runs_stopped_early']} stopped early")
     print(f"200 x 5 = 1000 runs at this rate: {out['extrapolated_200x5_s']:.0f} s "
           f"(perfect scaling of the single run: {out['ideal_200x5_s']:.0f} s; target 120 s)")
     if args.json:

@@ -10,7 +10,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STUDIES = sorted(p for p in glob.glob(os.path.join(ROOT, "studies", "*.py"))
                  if os.path.basename(p) != "common.py")
 ARGS = {"realistic_seeds.py": ["realistic", "2"],      # two runs of the batch
-        "calibration.py": ["realistic_ideal_calibration", "1"]}   # one seed
+        "calibration.py": ["realistic_ideal_calibration", "1"],   # one seed
+        "twin_nine_bounds.py": ["2", "--workers", "1"]}          # two seeds
 
 
 @pytest.mark.parametrize("path", STUDIES, ids=os.path.basename)

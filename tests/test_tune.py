@@ -222,6 +222,8 @@ def test_dask_cluster_same_study(tmp_path, capsys):
     (["--vary", "controller.gains.Q=uniform(1,2)", "--bounds", ","], "--bounds", "got none"),
     (["--vary", "controller.gains.Q=uniform(1,2)", "--bounds", "e1,theta2"], "--bounds",
      "for a scenario on the MuJoCo twin"),
+    (["--vary", "controller.gains.Q=uniform(1,2)", "--prune", "--objective",
+      "quantile_ratio"], "--prune", "worst_ratio only"),
 ])
 def test_bad_inputs_one_line(tmp_path, capsys, args, field, reason):
     out = tmp_path / "study"
@@ -354,3 +356,66 @@ def test_a_study_on_the_twin_validates_all_nine_bounds(tmp_path, capsys):
     assert "| worst theta3 / bound |" in md and "analytic plant on the same seed" in md
     row = next(csv.DictReader(open(out / "trials.csv")))
     assert float(row["theta1_ratio"]) == pytest.approx(val["tuning"]["ratios"]["theta1"])
+
+
+def test_a_run_stops_where_a_ratio_passes_the_threshold():
+    """simulate's ``stop`` with the pruning rule: the run ends at the first row after the
+    transient where a bound's ratio passes the threshold, the same numbers up to there."""
+    import numpy as np
+    import omms
+    from omms import scenario as sc
+    from omms.tune import BOUNDS, _Above, run_metrics
+    s = sc.load("realistic_ideal_sensors")
+    full = omms.simulate(s, duration=3.0)
+    ratio = np.max([np.abs(full[name]) / (b / k) for name, b, k, _u in BOUNDS], axis=0)
+    late = full.t >= 1.0
+    thr = 0.5 * float(ratio[late].max())
+    want = int(np.flatnonzero(late & (ratio > thr))[0])
+    rule = _Above(thr, ("e1", "e2", "e3", "e4", "e5", "e6"), 1.0)
+    cut = omms.simulate(s, duration=3.0, stop=rule)
+    assert cut.status.startswith(f"stopped at t = {full.t[want]:.3f} s: pruned")
+    assert len(cut.t) == want + 1
+    assert np.array_equal(cut.data, full.data[:want + 1])
+    assert rule.ratio == pytest.approx(float(ratio[want]), rel=1e-12)
+    row = run_metrics(s, 0, {}, 3.0, 1.0, thr, ("e1", "e2", "e3", "e4", "e5", "e6"))
+    assert row["pruned"] and row["lower_bound"] == rule.ratio
+    # A threshold above every ratio never stops it.
+    assert omms.simulate(s, duration=3.0, stop=_Above(1e9, ("e1",), 1.0)).status \
+        == full.status
+
+
+def test_pruning_is_exact_for_the_worst_ratio(tmp_path, capsys):
+    """--prune: every PRUNED trial, rerun on all its seeds without a stop, is worse than
+    its lower bound says and than the best trial; the best is a complete trial."""
+    import dataclasses
+
+    from omms import scenario as sc
+    from omms.tune import Objective, _scenario_of, aggregate, parse_space, run_metrics, \
+        run_value
+    out = tmp_path / "pruned"
+    code, cap = _tune(["--trials", "8", "--seeds", "2", "--workers", "1", "--holdout", "0",
+                       "--prune", "--out", str(out), *SMALL], capsys)
+    assert code == 0, cap.err
+    assert "pruned" in cap.err                           # the progress line counts them
+    trials = _trials(out)
+    TS = optuna.trial.TrialState
+    pruned = [t for t in trials if t.state == TS.PRUNED]
+    done = [t for t in trials if t.state == TS.COMPLETE]
+    assert pruned and done and len(pruned) + len(done) == 8
+    best = min(t.value for t in done)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["best"]["value"] == best
+    assert summary["pruning"]["prune"] and summary["pruning"]["pruned_now"] == len(pruned)
+    base = sc.load(SCEN)
+    space = parse_space(SMALL[4:][1::2])
+    ob = Objective(transient=1.0)
+    for t in pruned:
+        lb = t.user_attrs["lower_bound"]
+        assert lb > best and t.intermediate_values[max(t.intermediate_values)] == lb
+        scen = _scenario_of(base, space, t.params)
+        full = aggregate([run_value(run_metrics(dataclasses.replace(scen, seed=j), 0, {},
+                                                2.0, 1.0), ob) for j in (0, 1)], ob)
+        assert full >= lb > best
+    rows = list(csv.DictReader(open(out / "trials.csv")))
+    assert {r["state"] for r in rows} == {"COMPLETE", "PRUNED"}
+    assert all((r["lower_bound"] != "") == (r["state"] == "PRUNED") for r in rows)

@@ -281,7 +281,8 @@ def _cmd_tune(args) -> int:
     def show(p: dict) -> None:
         best = ("-" if p["best"] is None else f"{p['best']:.4g} (trial {p['best_trial']})")
         msg = (f"trial {p['done']}/{p['total']}  best {best}  "
-               f"{p['runs_per_s']:.2f} runs/s")
+               f"{p['runs_per_s']:.2f} runs/s" + (f"  {p['pruned']} pruned" if args.prune
+                                                  else ""))
         if tty:
             sys.stderr.write("\r" + msg + ("\n" if p["done"] == p["total"] else ""))
             state["open"] = p["done"] != p["total"]
@@ -293,7 +294,7 @@ def _cmd_tune(args) -> int:
                sampler=args.sampler, workers=args.workers, scheduler=args.scheduler,
                duration=args.duration, holdout=args.holdout,
                connect_timeout=args.connect_timeout, progress=None if args.quiet else show,
-               notify=say)
+               notify=say, prune=args.prune)
     params = ", ".join(f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}"
                        for k, v in res.best_params.items())
     say(f"best: trial {res.best_trial}, {objective.name} {res.best_value:.4g} ({params}); "
@@ -608,6 +609,10 @@ exit status: 0 done, 2 bad input (one line: omms: error: FIELD: reason).""")
     tn.add_argument("--holdout", type=int, metavar="H",
                     help="held-out seeds for the best trial, after the tuning ones "
                     "(default: max(2K, 5); 0: none)")
+    tn.add_argument("--prune", action="store_true",
+                    help="stop what cannot beat the best trial (worst_ratio only): the "
+                    "seed that the best did worst on runs first, and a run stops once a "
+                    "ratio passes the best objective; the trial ends PRUNED")
     tn.add_argument("--out", metavar="DIR", help="output folder (default: runs/NAME_tune)")
     _parallel_arguments(tn)
     tn.add_argument("--quiet", action="store_true", help="no progress line")

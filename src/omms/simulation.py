@@ -42,6 +42,9 @@ PROGRESS_CHUNKS = 50
 #: (the check scans every row); it bounds what is computed past the stop, and each piece
 #: costs a call of the loop (its records boxed and unboxed: ~0.1-0.3 ms).
 CHECK_EVERY = 10.0
+#: Pieces of a compiled run that has a ``stop`` rule (omms tune's pruning): each piece
+#: costs about 0.2 ms, and a run that can stop early does at most a piece past its stop.
+STOP_PIECES = 24
 #: The errors a loss of tracking is judged on: the platform's tracking and posture errors
 #: in metres (the angles follow them, and det J's sign watches the posture).
 LOST_COLUMNS = ("e1", "e2", "e4", "e5")
@@ -162,7 +165,9 @@ def lost_tracking(result: "SimulationResult") -> tuple[int, str]:
 
 
 def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None,
-             duration: float | None = None, law=None) -> SimulationResult:
+             duration: float | None = None, law=None,
+             stop: Callable[[np.ndarray, int, int], tuple[int, str]] | None = None
+             ) -> SimulationResult:
     """Run the closed loop of ``scenario`` with the engine it names (``scenario.engine``).
 
     Parameters
@@ -176,6 +181,13 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
         A control law following omms.laws' contract (``reset``, ``step``), in place of
         the scenario's: by default ``controller.law`` if set, else the built-in
         ``controller.kind``.
+    stop : callable, optional
+        A rule to end the run early, ``stop(out, k0, k1) -> (row, reason)``: called after
+        each piece of the run with the time series so far (``out[column, row]``, columns
+        as :data:`omms.kernels.records.COLUMNS`) and the piece's rows ``k0 <= row < k1``;
+        a ``row >= 0`` ends the run there with the status ``"stopped at t = ... s:
+        reason"`` (omms tune stops a trial's run once it cannot beat the best trial).
+        ``(-1, "")`` goes on.
 
     Returns
     -------
@@ -205,9 +217,12 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
         # loop on the analytic plant finishes a whole path in a fraction of a second, so
         # what it computes past a stop costs less than cutting it (each piece ~0.2 ms).
         chunks = max(chunks, int(np.ceil((n + 1) * T / CHECK_EVERY)))
+    elif stop is not None:
+        chunks = max(chunks, STOP_PIECES)
     bounds = np.unique(np.linspace(0, n + 1, chunks + 1).astype(np.int64))
     watch = _LostWatch(scenario.sim, T)
     code, last, lost = Status.RUNNING, 0, -1
+    stopped, why = -1, ""
     # A diverging run overflows before it is caught; the loop reports it by code.
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         for k0, k1 in zip(bounds[:-1], bounds[1:]):
@@ -216,8 +231,10 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
             if scenario.sim.stop_on_lost:
                 # The loop's own stop (divergence, a singular J) at that row comes first.
                 lost = watch.feed(out, int(k0), last + 1 if code == Status.RUNNING else last)
-            if lost >= 0:
-                last = lost
+            if lost < 0 and stop is not None:
+                stopped, why = stop(out, int(k0), last + 1 if code == Status.RUNNING else last)
+            if lost >= 0 or stopped >= 0:
+                last = lost if lost >= 0 else stopped
                 if progress is not None:
                     progress(min(1.0, (last + 1) / (n + 1)))
                 break
@@ -232,6 +249,10 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
         return SimulationResult(scenario, data, f"lost tracking at t = {t:.3f} s: "
                                 f"{watch.reason}", wall, stop_time=t,
                                 stop_reason=f"lost tracking: {watch.reason}")
+    if stopped >= 0:
+        t = float(data[last, _COL["t"]])
+        return SimulationResult(scenario, data, f"stopped at t = {t:.3f} s: {why}", wall,
+                                stop_time=t, stop_reason=why)
     status = status_message(code, data[last])
     if code == Status.COMPLETED:
         return SimulationResult(scenario, data, status, wall)

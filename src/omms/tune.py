@@ -32,6 +32,20 @@ worker dies) or gives a non-finite error has the objective :data:`FAILURE` (1e3)
 J above it is clipped to it. A J below 1 (with zero weights) means every bound held
 on every seed.
 
+Pruning (``--prune``, worst_ratio only)
+=======================================
+J_run is at least the largest ratio a run has reached so far (the penalties are >= 0),
+and worst_ratio is the largest J_run, so a trial one of whose runs passes the best
+trial's objective can no longer be the best. With ``--prune`` one seed of a trial runs
+first (the one the best trial did worst on) and the others only if the trial can still
+beat the best; every run stops at the
+row where a ratio (of ``--bounds``' tracking errors, from the transient on) passes the best
+objective (omms.simulation.simulate's ``stop``, checked every 1/24 of the run). Such a
+trial ends PRUNED, its ``lower_bound`` (the largest of its finished runs' J_run and its
+stopped runs' ratios, above the best's) reported to optuna as its intermediate value.
+The best trial is the one the same trials would give without pruning; the sampler's
+path is not (TPE ranks pruned trials below the complete ones, by that value).
+
 Study and folder
 ================
 ``DIR/study.db`` is optuna's RDB storage (SQLite); the study is named after the
@@ -75,7 +89,7 @@ from .experiment import PAPER_BOUNDS
 from .scenario import Scenario, apply_overrides, dumps
 
 __all__ = ["FAILURE", "OBJECTIVES", "BOUNDS", "JOINT_BOUNDS", "Objective", "Param", "TuneResult", "parse_space",
-           "run_metrics", "run_value", "aggregate", "tune"]
+           "run_metrics", "run_value", "lower_bound", "aggregate", "tune"]
 
 #: Objective of a trial with a failed or early-stopped run (and the most any trial gets).
 FAILURE = 1e3
@@ -217,8 +231,43 @@ def parse_space(items: Iterable[str]) -> tuple[Param, ...]:
 
 # --- one run (in a worker) -----------------------------------------------------------------
 
+class _Above:
+    """A run's stop rule for pruning: the first row from ``transient`` s on at which a
+    bound's ratio ``|e_i| / X_i`` exceeds ``threshold`` (omms.simulation.simulate's
+    ``stop``). J_run is at least the largest such ratio (the penalties are >= 0) and a
+    trial's worst_ratio at least its runs' J_run, so past that row the trial cannot beat
+    a best trial of objective ``threshold``."""
+
+    def __init__(self, threshold: float, names, transient: float):
+        from .kernels.records import COLUMNS
+        col = {c: i for i, c in enumerate(COLUMNS)}
+        scale = {b[0]: b[1] / b[2] for b in BOUNDS}
+        self.threshold = float(threshold)
+        self.rows = [col[n] for n in names if n in scale]
+        self.scale = np.array([[scale[n]] for n in names if n in scale])
+        self.t = col["t"]
+        self.transient = transient
+        self.ratio = float("nan")             # the ratio at the stop
+
+    def __call__(self, out: np.ndarray, k0: int, k1: int) -> tuple[int, str]:
+        if k1 <= k0 or not self.rows:
+            return -1, ""
+        late = np.flatnonzero(out[self.t, k0:k1] >= self.transient)
+        if not late.size:
+            return -1, ""
+        a = k0 + int(late[0])
+        r = np.max(np.abs(out[self.rows, a:k1]) / self.scale, axis=0)
+        over = np.flatnonzero(r > self.threshold)
+        if not over.size:
+            return -1, ""
+        self.ratio = float(r[over[0]])
+        return a + int(over[0]), (f"pruned: a bound's ratio reached {self.ratio:.4g}, above "
+                                  f"the best trial's {self.threshold:.4g}")
+
+
 def run_metrics(scen: Scenario, run_id: int, drawn: dict, duration: float | None,
-                transient: float) -> dict:
+                transient: float, stop_above: float | None = None,
+                bounds: tuple = ()) -> dict:
     """Simulate one run -> what the objective needs (SI units; module docstring).
 
     Keys: ``run``, ``seed``, ``status``, ``reason``, ``wall_time_s``, ``{e}_max`` (max
@@ -228,19 +277,28 @@ def run_metrics(scen: Scenario, run_id: int, drawn: dict, duration: float | None
     max |theta_i - theta_i,sim| (rad) from ``transient`` s on, ``theta_i,sim`` the joint
     angle of the same scenario and seed on the analytic plant (Section 5.2's joint-angle
     bounds, as omms.experiment.experiment_table judges them over a whole run).
+
+    With ``stop_above`` (pruning) the run stops at the first row from ``transient`` on
+    where the ratio of one of ``bounds`` (their tracking errors) exceeds it; the row then
+    has ``pruned`` True and ``lower_bound``, that ratio: at most what J_run would have
+    been, and above ``stop_above``.
     """
     from .simulation import simulate
     t0 = time.perf_counter()
-    res = simulate(scen, duration=duration)
+    rule = None if stop_above is None else _Above(stop_above, bounds, transient)
+    res = simulate(scen, duration=duration, stop=rule)
     t = np.asarray(res.t)
     late = t >= transient
     row = {"run": run_id, "seed": scen.seed, **drawn, "status": res.status, "reason": ""}
+    if rule is not None and math.isfinite(rule.ratio):
+        row["pruned"] = True
+        row["lower_bound"] = rule.ratio
     for name, bound, scale, _unit in BOUNDS:
         x = np.asarray(res[name])[late]
         m = float(np.max(np.abs(x))) if x.size else float("nan")
         row[f"{name}_max"] = m
         row[f"{name}_ratio"] = m / (bound / scale)
-    if scen.plant != "analytic" and t.size:
+    if scen.plant != "analytic" and t.size and not row.get("pruned"):
         # The simulation the experiment is held against: the analytic plant, same
         # scenario and seed, over the same time (about 1 % of a twin run's cost).
         sim = simulate(dataclasses.replace(scen, plant="analytic"), duration=float(t[-1]))
@@ -295,6 +353,13 @@ def aggregate(values: list[float], objective: Objective) -> float:
     if objective.name == "worst_ratio":
         return float(max(values))
     return float(np.quantile(values, QUANTILE))
+
+
+def lower_bound(rows: list[dict], objective: Objective) -> float:
+    """What a trial's worst_ratio is at least, from the runs it has so far: the largest
+    J_run of its finished runs and ``lower_bound`` of its pruned ones (-inf for none)."""
+    return max((r["lower_bound"] if r.get("pruned") else run_value(r, objective)
+                for r in rows), default=-math.inf)
 
 
 def _evaluation(rows: list[dict], objective: Objective) -> dict:
@@ -435,7 +500,7 @@ def tune(base: Scenario, trials: int, out_dir: str, vary: Iterable[str], seeds: 
          scheduler: str | None = None, duration: float | None = None,
          holdout: int | None = None, connect_timeout: float = 10.0,
          progress: Callable[[dict], None] | None = None,
-         notify: Callable[[str], None] | None = None) -> TuneResult:
+         notify: Callable[[str], None] | None = None, prune: bool = False) -> TuneResult:
     """Run (or resume) the study into ``out_dir`` and write its outputs (module docstring).
 
     Parameters
@@ -465,9 +530,13 @@ def tune(base: Scenario, trials: int, out_dir: str, vary: Iterable[str], seeds: 
         ``max(2 K, 5)``; 0: no validation).
     progress : callable, optional
         Called after each trial with ``{"done", "total", "best", "best_trial",
-        "runs_per_s"}``.
+        "runs_per_s", "pruned"}``.
     notify : callable, optional
         Called with each message (by default stderr).
+    prune : bool
+        Stop what cannot beat the best trial (``worst_ratio`` only; module docstring,
+        "Pruning"): a trial's seed that the best did worst on runs first, a run stops
+        once a ratio exceeds the best's objective, and such a trial ends PRUNED.
 
     Raises
     ------
@@ -489,6 +558,10 @@ def tune(base: Scenario, trials: int, out_dir: str, vary: Iterable[str], seeds: 
     params = parse_space(list(vary))
     _check_space(base, params, duration)
     _check_objective(base, objective)
+    if prune and objective.name != "worst_ratio":
+        raise ConfigError("--prune", f"is exact for worst_ratio only (a run above the best "
+                          f"bounds the worst over the seeds, not a quantile); got "
+                          f"--objective {objective.name}")
     ends = duration if duration is not None else base.sim.duration
     if ends and ends <= objective.transient:
         raise ConfigError("--duration", f"the runs end at {ends:g} s, before the objective's "
@@ -496,6 +569,8 @@ def tune(base: Scenario, trials: int, out_dir: str, vary: Iterable[str], seeds: 
                           "longer --duration or a shorter --transient")
     _check_out(out_dir)
     record = _record(base, params, seeds, objective, duration, sampler)
+    if prune:
+        record["prune"] = True
     rec_path = os.path.join(out_dir, "tune.toml")
     if os.path.exists(rec_path):
         try:
@@ -556,7 +631,7 @@ def tune(base: Scenario, trials: int, out_dir: str, vary: Iterable[str], seeds: 
                 f"-> {out_dir} ({where})" + (f"; resuming after {done0}" if done0 else ""))
         else:
             say(f"study in {out_dir} has its {trials} trials ({done0} done); none to run")
-        ran = runs = 0
+        ran = runs = pruned = cut_runs = 0
         run_id = 0
         t_runs = time.perf_counter()
         while True:
@@ -578,23 +653,45 @@ def tune(base: Scenario, trials: int, out_dir: str, vary: Iterable[str], seeds: 
                     say(f"{n_running} trial{'s' if n_running != 1 else ''} still running in "
                         "another process; not waited for")
                 break
-            jobs, where_of, bad = [], {}, {}
+            where_of, bad, scen_of = {}, {}, {}
             for trial in wave:
                 try:
-                    scen = _scenario_of(base, params, trial.params)
+                    scen_of[trial.number] = _scenario_of(base, params, trial.params)
                 except ConfigError as exc:
                     bad[trial.number] = str(exc)
-                    continue
-                for j in range(seeds):
-                    s = dataclasses.replace(scen, seed=base.seed + j)
-                    jobs.append((s, run_id, {}, duration, objective.transient))
-                    where_of[run_id] = trial.number
-                    run_id += 1
             rows: dict[int, list] = {t.number: [] for t in wave}
+            alive = [t for t in wave if t.number not in bad]
+            cut: dict[int, float] = {}             # pruned trial -> its lower bound
+            # Without pruning one stage runs every seed; with it one seed of each trial runs
+            # first, the one the best trial did worst on (the likeliest to show that a
+            # trial cannot beat it: on `realistic` the worst seed is the hand placement's
+            # largest error, whatever the gains), and only the trials that can still beat
+            # the best run the rest (every run also stops once it cannot).
+            first = _hardest_seed(_best(study, TS), seeds) if prune else 0
+            stages = ([[first], [j for j in range(seeds) if j != first]]
+                      if prune and seeds > 1 else [range(seeds)])
             try:
-                for row in batch.execute(jobs, n_workers, client, say, run_metrics):
-                    rows[where_of[row["run"]]].append(row)
-                    runs += 1
+                for stage in stages:
+                    best_now = _best(study, TS) if prune else None
+                    above = best_now.value if best_now is not None else None
+                    jobs = []
+                    for trial in alive:
+                        for j in stage:
+                            s = dataclasses.replace(scen_of[trial.number], seed=base.seed + j)
+                            jobs.append((s, run_id, {}, duration, objective.transient,
+                                         above, objective.bounds))
+                            where_of[run_id] = trial.number
+                            run_id += 1
+                    for row in batch.execute(jobs, n_workers, client, say, run_metrics):
+                        rows[where_of[row["run"]]].append(row)
+                        runs += 1
+                        cut_runs += bool(row.get("pruned"))
+                    if above is not None:
+                        for trial in alive:
+                            lb = lower_bound(rows[trial.number], objective)
+                            if lb > above:
+                                cut[trial.number] = lb
+                        alive = [t for t in alive if t.number not in cut]
             except BaseException:
                 # Interrupted (Ctrl-C, a lost scheduler): the wave's trials end as FAIL
                 # here, not RUNNING under this process's name (a kill leaves them to the
@@ -611,9 +708,19 @@ def tune(base: Scenario, trials: int, out_dir: str, vary: Iterable[str], seeds: 
                     ev = _evaluation(rows[trial.number], objective)
                 for k in ("ratios", "values", "saturation", "chattering", "failed_runs",
                           "failures"):
-                    if k in ev:
+                    if k in ev and trial.number not in cut:
                         trial.set_user_attr(k, ev[k])
-                study.tell(trial, ev["objective"])
+                if trial.number in cut:
+                    # Its worst_ratio is at least the lower bound, above the best's: it
+                    # cannot be the best (optuna's TPE ranks pruned trials by it).
+                    lb = cut[trial.number]
+                    trial.set_user_attr("lower_bound", lb)
+                    trial.set_user_attr("runs", len(rows[trial.number]))
+                    trial.report(lb, len(rows[trial.number]) - 1)
+                    study.tell(trial, state=TS.PRUNED)
+                    pruned += 1
+                else:
+                    study.tell(trial, ev["objective"])
                 ran += 1
                 if progress is not None:
                     best = _best(study, TS)
@@ -621,7 +728,8 @@ def tune(base: Scenario, trials: int, out_dir: str, vary: Iterable[str], seeds: 
                     progress({"done": n_done + wave.index(trial) + 1,
                               "total": trials, "best": best.value if best else None,
                               "best_trial": best.number if best else None,
-                              "runs_per_s": runs / el if el > 0 else 0.0})
+                              "runs_per_s": runs / el if el > 0 else 0.0,
+                              "pruned": pruned})
         wall = time.perf_counter() - t_start
         best = _best(study, TS)
         if best is None:
@@ -631,7 +739,8 @@ def tune(base: Scenario, trials: int, out_dir: str, vary: Iterable[str], seeds: 
         with _outputs_lock(out_dir):
             return _write_outputs(study, TS, base, params, seeds, objective, duration,
                                   holdout, out_dir, n_workers, client, say, ran, runs, wall,
-                                  trials)
+                                  trials, {"prune": prune, "pruned_now": pruned,
+                                           "stopped_runs_now": cut_runs})
 
 
 @contextlib.contextmanager
@@ -647,6 +756,15 @@ def _outputs_lock(out_dir: str, name: str = "tune.lock"):
         os.close(fd)                      # releases the lock
 
 
+def _hardest_seed(best, seeds: int) -> int:
+    """The tuning seed (0 .. seeds-1) on which trial ``best`` had its largest J_run (0
+    without a best trial or its runs' values)."""
+    values = (best.user_attrs.get("values") if best is not None else None) or []
+    if len(values) != seeds:
+        return 0
+    return int(np.argmax(values))
+
+
 def _best(study, TS):
     complete = study.get_trials(deepcopy=False, states=(TS.COMPLETE,))
     return min(complete, key=lambda t: (t.value, t.number)) if complete else None
@@ -655,7 +773,8 @@ def _best(study, TS):
 # --- outputs -----------------------------------------------------------------------------
 
 def _write_outputs(study, TS, base, params, seeds, objective, duration, holdout, out_dir,
-                   n_workers, client, say, ran, runs, wall, trials) -> TuneResult:
+                   n_workers, client, say, ran, runs, wall, trials,
+                   pruning: dict | None = None) -> TuneResult:
     best = _best(study, TS)
     all_t = study.get_trials(deepcopy=False)
     best_scen = _scenario_of(base, params, best.params)
@@ -698,6 +817,7 @@ def _write_outputs(study, TS, base, params, seeds, objective, duration, holdout,
             "untuned_objective": (validation.get("untuned_holdout") or {}).get("objective"),
             "bounds_held": validation["bounds_held"]},
         "importance": importance,
+        "pruning": pruning or {"prune": False},
         "runs_now": runs, "wall_time_s": wall,
         "runs_per_s": runs / wall if wall > 0 and runs else None,
         "workers": n_workers,
@@ -715,8 +835,10 @@ def _write_trials(path: str, all_t, params) -> None:
     # The joint angles' columns only where a trial judged them (a study on the twin).
     bounds = [b[0] for b in BOUNDS] + [b[0] for b in JOINT_BOUNDS if any(
         b[0] in (t.user_attrs.get("ratios") or {}) for t in all_t)]
+    lb = any("lower_bound" in t.user_attrs for t in all_t)      # a study with --prune
     w.writerow(["number", "state", "objective", *names, *[f"{b}_ratio" for b in bounds],
-                "saturation", "chattering", "failed_runs", "duration_s"])
+                "saturation", "chattering", "failed_runs", "duration_s",
+                *(["lower_bound"] if lb else [])])
     for t in all_t:
         r = t.user_attrs.get("ratios") or {}
         dur = (t.datetime_complete - t.datetime_start).total_seconds() \
@@ -725,7 +847,9 @@ def _write_trials(path: str, all_t, params) -> None:
                     *[t.params.get(n, "") for n in names],
                     *["" if r.get(b) is None else repr(r[b]) for b in bounds],
                     t.user_attrs.get("saturation", ""), t.user_attrs.get("chattering", ""),
-                    t.user_attrs.get("failed_runs", ""), dur])
+                    t.user_attrs.get("failed_runs", ""), dur,
+                    *([repr(t.user_attrs["lower_bound"]) if "lower_bound" in t.user_attrs
+                       else ""] if lb else [])])
     batch._write_atomic(path, buf.getvalue().encode())
 
 
