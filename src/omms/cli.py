@@ -603,7 +603,8 @@ exit status: 0 done, 2 bad input (one line: omms: error: FIELD: reason).""")
                     help="errors are judged from this time on, s (default: %(default)g)")
     tn.add_argument("--bounds", metavar="E1,E2,...",
                     help="the bounds the objective takes the worst of (default: "
-                    "e1,e2,e3,e4,e5,e6; the validation reports all six)")
+                    "e1,e2,e3,e4,e5,e6; the validation reports all six; on the MuJoCo twin "
+                    "also theta1,theta2,theta3, against the analytic plant)")
     tn.add_argument("--sampler", default="tpe", metavar="NAME",
                     help="tpe or cmaes (default: %(default)s)")
     tn.add_argument("--holdout", type=int, metavar="H",

@@ -715,6 +715,14 @@ def tune(base: Scenario, trials: int, out_dir: str, vary: Iterable[str], seeds: 
                     # cannot be the best (optuna's TPE ranks pruned trials by it).
                     lb = cut[trial.number]
                     trial.set_user_attr("lower_bound", lb)
+                    # A run that failed or stopped on its own (not pruned) is still said.
+                    own = [r for r in rows[trial.number]
+                           if r.get("status") != "completed" and not r.get("pruned")]
+                    if own:
+                        trial.set_user_attr("failed_runs", len(own))
+                        trial.set_user_attr("failures", sorted(
+                            {f"seed {r['seed']}: {r.get('reason') or r.get('status')}"
+                             for r in own})[:3])
                     trial.set_user_attr("runs", len(rows[trial.number]))
                     trial.report(lb, len(rows[trial.number]) - 1)
                     study.tell(trial, state=TS.PRUNED)
