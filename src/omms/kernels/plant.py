@@ -29,7 +29,7 @@ from . import arm, coupling, kernel, platform
 from .records import Friction, State
 
 __all__ = ["q_WC", "dq_WC", "theta", "dtheta", "wheels", "ou_filter", "friction_forces",
-           "disturbance_vector", "arm_disturbance", "slip_wheel_rates", "rhs", "rhs_given", "rk4"]
+           "disturbance_vector", "arm_disturbance", "slip_wheel_rates", "rhs", "rk4"]
 
 
 @kernel
@@ -193,16 +193,6 @@ def slip_wheel_rates(x, S, C, dq, u, fM, p):
 def rhs(t: float, x, u, p):
     """State derivative ``dx/dt`` of the OMMS (Eqs. 12 and 18), laid out as a State.
 
-    The arm disturbance at ``t`` is :func:`arm_disturbance`; :func:`rhs_given` is the
-    same derivative with it given (RK4 shares it between its two mid-point stages).
-    """
-    return rhs_given(t, x, u, p, arm_disturbance(t, p.disturbance))
-
-
-@kernel(inline=True)
-def rhs_given(t: float, x, u, p, taud):
-    """The derivative of :func:`rhs` with the arm disturbance ``taud`` (N m) given.
-
     The platform and arm are decoupled, as in the paper's models (the arm's
     reaction on the platform is part of what the paper calls disturbance), unless
     ``p.robot.coupled`` (``robot.coupled``): then they act on each other as in
@@ -210,8 +200,7 @@ def rhs_given(t: float, x, u, p, taud):
     on top. The wheel angles turn at Eq. 6's speeds, or, with ``p.wheels.on``, as wheels
     that slip (:func:`slip_wheel_rates`, omms.wheels); the motion does not depend on them.
     Scalar code: the heading's sines and cosines are computed once for friction,
-    dynamics and wheel speeds. ``taud`` is the arm disturbance ``tau_1d(t)`` (N m), the
-    value of :func:`arm_disturbance` at ``t``.
+    dynamics and wheel speeds.
     """
     rb = p.robot
     L = rb.L
@@ -220,6 +209,7 @@ def rhs_given(t: float, x, u, p, taud):
     fM, fA = friction_forces(S, C, dq, u.n_M, u.n_A, p.disturbance, L)
     fd = platform.friction_disturbance(S, C, fM, fA, L)
     ddq = platform.platform_acceleration(S, C, dq, u.u, fd, rb.m, rb.I, L, rb.alpha, rb.beta)
+    taud = arm_disturbance(t, p.disturbance)
     tau = (u.tau[0] - taud[0], u.tau[1] - taud[1], u.tau[2] - taud[2])
     if rb.coupled:
         ddq, ddth = _coupled(x, tau, ddq, rb)
@@ -274,15 +264,11 @@ def rk4(t: float, x, u, p, h: float, n_sub: int):
     """Advance State ``x`` by ``n_sub`` classical Runge-Kutta steps of ``h`` (s), ``u`` held."""
     hh = 0.5 * h
     h6 = h / 6.0
-    d = p.disturbance
     for k in range(n_sub):
         tk = t + k * h
-        # The two mid-point stages share their time, so they share tau_1d: one sine and
-        # cosine pair less per step, the same numbers.
-        mid = arm_disturbance(tk + hh, d)
         k1 = rhs(tk, x, u, p)
-        k2 = rhs_given(tk + hh, _axpy(x, hh, k1), u, p, mid)
-        k3 = rhs_given(tk + hh, _axpy(x, hh, k2), u, p, mid)
+        k2 = rhs(tk + hh, _axpy(x, hh, k1), u, p)
+        k3 = rhs(tk + hh, _axpy(x, hh, k2), u, p)
         k4 = rhs(tk + h, _axpy(x, h, k3), u, p)
         x = _axpy(x, h6, _rk4_slope(k1, k2, k3, k4))
     return x
