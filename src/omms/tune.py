@@ -875,6 +875,11 @@ def _history_figure(all_t, TS, path: str, objective: Objective) -> None:
         if not all(ok):
             ax.plot([a for a, k in zip(n, ok) if not k], [FAILURE] * (len(ok) - sum(ok)),
                     "x", color="tab:red", label=f"failed run ({FAILURE:g})")
+        cut = [t for t in all_t if t.state == TS.PRUNED and "lower_bound" in t.user_attrs]
+        if cut:
+            ax.plot([t.number for t in cut],
+                    [min(t.user_attrs["lower_bound"], FAILURE) for t in cut], "v", ms=3,
+                    color="0.6", label="pruned (its lower bound)")
         ax.step(n, np.minimum.accumulate(v), where="post", color="k", label="best so far")
         if max(v) / max(min(v), 1e-12) > 20:
             ax.set_yscale("log")
