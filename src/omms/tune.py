@@ -623,6 +623,10 @@ def tune(base: Scenario, trials: int, out_dir: str, vary: Iterable[str], seeds: 
             n_workers = workers or os.cpu_count() or 1
             where = "in this process" if n_workers == 1 else f"{n_workers} local processes"
         per_wave = min(MAX_IN_FLIGHT, max(1, n_workers // math.gcd(n_workers, seeds)))
+        if prune:
+            # A pruning wave first runs one seed of each trial: two trials a worker keep
+            # the workers busy when a run stops early.
+            per_wave = min(MAX_IN_FLIGHT, 2 * n_workers)
         dists = {p.name: p.distribution() for p in params}
         finished = (TS.COMPLETE, TS.FAIL, TS.PRUNED)
         done0 = len(study.get_trials(deepcopy=False, states=finished))
