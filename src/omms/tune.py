@@ -38,9 +38,9 @@ J_run is at least the largest ratio a run has reached so far (the penalties are 
 and worst_ratio is the largest J_run, so a trial one of whose runs passes the best
 trial's objective can no longer be the best. With ``--prune`` one seed of a trial runs
 first (the one the best trial did worst on) and the others only if the trial can still
-beat the best; every run stops at the
-row where a ratio (of ``--bounds``' tracking errors, from the transient on) passes the best
-objective (omms.simulation.simulate's ``stop``, checked every 1/24 of the run). Such a
+beat the best; every run stops at the row where a ratio (of ``--bounds``' tracking errors,
+from the transient on) passes the best objective (omms.simulation.simulate's ``stop``,
+checked every 1/24 of the run). Such a
 trial ends PRUNED, its ``lower_bound`` (the largest of its finished runs' J_run and its
 stopped runs' ratios, above the best's) reported to optuna as its intermediate value.
 The best trial is the one the same trials would give without pruning; the sampler's
@@ -88,8 +88,9 @@ from .config import ConfigError
 from .experiment import PAPER_BOUNDS
 from .scenario import Scenario, apply_overrides, dumps
 
-__all__ = ["FAILURE", "OBJECTIVES", "BOUNDS", "JOINT_BOUNDS", "Objective", "Param", "TuneResult", "parse_space",
-           "run_metrics", "run_value", "lower_bound", "aggregate", "tune"]
+__all__ = ["FAILURE", "OBJECTIVES", "BOUNDS", "JOINT_BOUNDS", "Objective", "Param",
+           "TuneResult", "parse_space", "run_metrics", "run_value", "lower_bound", "aggregate",
+           "tune"]
 
 #: Objective of a trial with a failed or early-stopped run (and the most any trial gets).
 FAILURE = 1e3
@@ -362,6 +363,12 @@ def lower_bound(rows: list[dict], objective: Objective) -> float:
                 for r in rows), default=-math.inf)
 
 
+def _failures(rows: list[dict]) -> list[str]:
+    """Up to three distinct ``seed N: why`` of the runs in ``rows``."""
+    return sorted({f"seed {r['seed']}: {r.get('reason') or r.get('status')}"
+                   for r in rows})[:3]
+
+
 def _evaluation(rows: list[dict], objective: Objective) -> dict:
     """The objective of a set of runs and what it is made of (worst over the runs)."""
     rows = sorted(rows, key=lambda r: r["seed"])
@@ -377,8 +384,7 @@ def _evaluation(rows: list[dict], objective: Objective) -> dict:
                        if b[0] in BOUNDS_OF_E or any(f"{b[0]}_ratio" in r for r in ok)},
             "saturation": worst("saturation"), "chattering": worst("chattering"),
             "failed_runs": len(rows) - len(ok),
-            "failures": sorted({f"seed {r['seed']}: {r.get('reason') or r.get('status')}"
-                                for r in rows if r.get("status") != "completed"})[:3]}
+            "failures": _failures([r for r in rows if r.get("status") != "completed"])}
 
 
 # --- the study -----------------------------------------------------------------------------
@@ -671,12 +677,14 @@ def tune(base: Scenario, trials: int, out_dir: str, vary: Iterable[str], seeds: 
             # trial cannot beat it: on `realistic` the worst seed is the hand placement's
             # largest error, whatever the gains), and only the trials that can still beat
             # the best run the rest (every run also stops once it cannot).
-            first = _hardest_seed(_best(study, TS), seeds) if prune else 0
+            best_now = _best(study, TS) if prune else None
+            first = _hardest_seed(best_now, seeds)
             stages = ([[first], [j for j in range(seeds) if j != first]]
                       if prune and seeds > 1 else [range(seeds)])
             try:
-                for stage in stages:
-                    best_now = _best(study, TS) if prune else None
+                for i, stage in enumerate(stages):
+                    if prune and i:               # another process may have told since
+                        best_now = _best(study, TS)
                     above = best_now.value if best_now is not None else None
                     jobs = []
                     for trial in alive:
@@ -724,9 +732,7 @@ def tune(base: Scenario, trials: int, out_dir: str, vary: Iterable[str], seeds: 
                            if r.get("status") != "completed" and not r.get("pruned")]
                     if own:
                         trial.set_user_attr("failed_runs", len(own))
-                        trial.set_user_attr("failures", sorted(
-                            {f"seed {r['seed']}: {r.get('reason') or r.get('status')}"
-                             for r in own})[:3])
+                        trial.set_user_attr("failures", _failures(own))
                     trial.set_user_attr("runs", len(rows[trial.number]))
                     trial.report(lb, len(rows[trial.number]) - 1)
                     study.tell(trial, state=TS.PRUNED)
