@@ -59,8 +59,11 @@ def test_unknown_engine_is_a_config_error():
 
 
 def test_the_python_path_of_each_slot():
-    """Oracle: the loop's call structure (run_chunk -> step -> tick -> control; step -> advance)."""
+    """Oracle: the loop's call structure (run_chunk -> step -> tick -> decide -> control;
+    step -> advance), and the master's tick on the same way to the law (master_tick ->
+    decide -> control)."""
+    law = {"run_chunk", "step", "tick", "decide", "master_tick"}
     assert engine.python_path({"advance"}) == {"run_chunk", "step"}
-    assert engine.python_path({"control"}) == {"run_chunk", "step", "tick"}
-    assert engine.python_path({"advance", "control"}) == {"run_chunk", "step", "tick"}
+    assert engine.python_path({"control"}) == law
+    assert engine.python_path({"advance", "control"}) == law
     assert engine.python_path(set()) == set()

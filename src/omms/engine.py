@@ -40,7 +40,7 @@ import types
 from . import kernels
 from .config import ConfigError
 
-__all__ = ["ENGINES", "get", "loop", "python_path", "compile_modules", "cache_dir",
+__all__ = ["ENGINES", "get", "loop", "master_tick", "python_path", "compile_modules", "cache_dir",
            "kernel_modules"]
 
 ENGINES = ("reference", "compiled")
@@ -170,10 +170,24 @@ def loop(name: str, plant: bool = False, law: bool = False):
     K = get(name)
     if not plant and not law:
         return K.loop.run_chunk
+    return _path(name, plant, law)["run_chunk"]
+
+
+def master_tick(name: str, law: bool = False):
+    """The master's control tick (omms.kernels.tick.master_tick) of engine ``name``, with a
+    law object in its ``law`` slot if ``law`` (then run as Python on the way to the law,
+    as :func:`loop` runs the simulation's tick): the control system's master and
+    :func:`omms.simulate` compute the same tick."""
+    if not law:
+        return get(name).tick.master_tick
+    return _path(name, False, True)["master_tick"]
+
+
+def _path(name: str, plant: bool, law: bool) -> dict:
     key = (name, plant, law)
     if key not in _loops:
         slots = {s for s, on in (("advance", plant), ("control", law)) if on}
-        _loops[key] = _python_path(K, slots)
+        _loops[key] = _python_path(get(name), slots)
     return _loops[key]
 
 
@@ -211,8 +225,9 @@ def python_path(slots) -> set:
     return path - set(slots)
 
 
-def _python_path(K, slots: set):
-    """``run_chunk`` run as Python on the way to the ``slots``, the engine's kernels elsewhere."""
+def _python_path(K, slots: set) -> dict:
+    """The path's kernels (``run_chunk``, ``master_tick``, ...) by name, run as Python on the
+    way to the ``slots``, the engine's kernels elsewhere."""
     funcs = _path_functions()
     clones = {}
     for key in python_path(slots):
@@ -225,4 +240,4 @@ def _python_path(K, slots: set):
         for key in list(clones) + list(slots):
             if key in c.__globals__:
                 c.__globals__[key] = clones.get(key) or _SLOTS[key]
-    return clones["run_chunk"]
+    return clones

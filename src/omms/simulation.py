@@ -10,7 +10,7 @@ scenario names or a Python law (omms.laws), in the same loop.
 
 A non-finite state or command, or a singular arm Jacobian, stops the run with a
 message in ``result.status``; what was computed up to then is kept. So does a loss of
-tracking (:func:`lost_tracking`, ``sim.lost_error``, ``sim.lost_time``): the errors
+tracking (:class:`LostWatch`, ``sim.lost_error``, ``sim.lost_time``): the errors
 beyond a bound for a stated time, or det J changing sign (the arm passed through its
 singularity between two samples).
 """
@@ -30,7 +30,7 @@ from .result import SimulationResult
 from .scenario import Scenario
 
 __all__ = ["SimulationResult", "simulate", "run_steps", "status_message", "lost_tracking",
-           "COLUMNS", "MAX_STEPS"]
+           "LostWatch", "COLUMNS", "MAX_STEPS"]
 
 _COL = {n: i for i, n in enumerate(COLUMNS)}
 #: Longest run accepted, in control steps (the time series takes about 660 bytes a step).
@@ -93,12 +93,15 @@ def status_message(code: int, row: np.ndarray) -> str:
     return f"interrupted at t = {t:.3f} s"
 
 
-class _LostWatch:
-    """Loss of tracking over the rows of a run as they come (``sim.lost_*``).
+class LostWatch:
+    """Loss of tracking over the rows of a run as they come (``sim.lost_*``): the one rule
+    of :func:`simulate` (on the true errors) and of the control system's master (on the
+    errors it measures, omms.system.master).
 
     Lost: the largest of |e1|, |e2|, |e4|, |e5| above ``lost_error`` (m) at every row for
     ``lost_time`` (s), or det J of another sign than at the start (and not 0). ``feed``
-    returns the index of the row at which it is lost, or -1.
+    (rows of a time series) and ``feed_rows`` (the errors and det J themselves) return the
+    index of the row at which it is lost, or -1; :attr:`reason` then says why.
     """
 
     def __init__(self, sim, T: float):
@@ -114,14 +117,21 @@ class _LostWatch:
     BLOCK = 512
 
     def feed(self, out: np.ndarray, k0: int, k1: int) -> int:
+        """Rows ``k0 <= k < k1`` of the time series ``out`` (``out[column, row]``, columns
+        as :data:`COLUMNS`: the true e1, e2, e4, e5 and the measured det J)."""
+        rows = [_COL[c] for c in LOST_COLUMNS]
         for b0 in range(k0, k1, self.BLOCK):
-            k = self._block(out, b0, min(k1, b0 + self.BLOCK))
+            b1 = min(k1, b0 + self.BLOCK)
+            k = self.feed_rows(out[rows, b0:b1], out[_COL["detJ"], b0:b1], b0)
             if k >= 0:
                 return k
         return -1
 
-    def _block(self, out: np.ndarray, k0: int, k1: int) -> int:
-        d = out[_COL["detJ"], k0:k1]
+    def feed_rows(self, errors: np.ndarray, detJ: np.ndarray, k0: int) -> int:
+        """Rows ``k0, k0 + 1, ...``: ``errors`` (4, n), e1, e2, e4, e5 in m, and ``detJ``
+        (n,), m^2. Returns the index of the row at which tracking is lost, or -1."""
+        d = detJ
+        k1 = k0 + d.size
         if self.sign == 0.0:
             nz = np.flatnonzero(d)
             if nz.size:
@@ -133,7 +143,7 @@ class _LostWatch:
                 flip = k0 + int(f[0])
         hit, e = k1, None
         if self.bound > 0.0:
-            e = np.max(np.abs(out[[_COL[c] for c in LOST_COLUMNS], k0:k1]), axis=0)
+            e = np.max(np.abs(errors), axis=0)
             over = e > self.bound
             # The length of the streak beyond the bound at each row, carried over.
             idx = np.arange(over.size)
@@ -145,7 +155,7 @@ class _LostWatch:
             self.run = int(run[-1])
         if flip < k1 and flip <= hit:            # the earlier of the two, in row order
             self.reason = ("the arm passed through its singularity (det J changed sign: "
-                           f"{out[_COL['detJ'], flip]:.2e} m^2)")
+                           f"{d[flip - k0]:.2e} m^2)")
             return flip
         if hit < k1:
             self.reason = (f"max(|e1|, |e2|, |e4|, |e5|) above sim.lost_error = "
@@ -158,7 +168,7 @@ class _LostWatch:
 def lost_tracking(result: "SimulationResult") -> tuple[int, str]:
     """Where a finished run lost tracking by its scenario's ``sim.lost_*`` rules (row, why),
     or ``(-1, "")``: the check :func:`simulate` makes while it runs, on a whole result."""
-    w = _LostWatch(result.scenario.sim, result.scenario.sim.dt_control)
+    w = LostWatch(result.scenario.sim, result.scenario.sim.dt_control)
     out = np.ascontiguousarray(result.data.T)
     k = w.feed(out, 0, out.shape[1])
     return k, w.reason
@@ -220,7 +230,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     elif stop is not None:
         chunks = max(chunks, STOP_PIECES)
     bounds = np.unique(np.linspace(0, n + 1, chunks + 1).astype(np.int64))
-    watch = _LostWatch(scenario.sim, T)
+    watch = LostWatch(scenario.sim, T)
     code, last, lost = Status.RUNNING, 0, -1
     stopped, why = -1, ""
     # A diverging run overflows before it is caught; the loop reports it by code.

@@ -27,7 +27,7 @@ from .plant import dtheta, dq_WC
 from .platform import wheel_directions, wheel_matrix, wheel_speeds
 from .records import Applied, Command, ServoState, SlaveState
 
-__all__ = ["rates", "servo", "begin", "substep"]
+__all__ = ["rates", "motor_setpoints", "servo", "begin", "substep"]
 
 
 @kernel
@@ -55,6 +55,32 @@ def rates(x, sl, sv):
         jr = ((ja[0] - jp[0]) / dt, (ja[1] - jp[1]) / dt, (ja[2] - jp[2]) / dt)
         wrt = ((wa[0] - wp[0]) / dt, (wa[1] - wp[1]) / dt, (wa[2] - wp[2]) / dt)
     return jr, wrt, SlaveState(sl.I_joint, sl.I_wheel, ja, wa, True)
+
+
+@kernel
+def motor_setpoints(sp, phi: float, L: float, r: float):
+    """Each slave's rate set-point and its slope, from the master's Setpoints ``sp``.
+
+    Returns ``(rate, slope)``, 6-tuples in the slaves' order (wheels 1-3, joints 1-3):
+    a wheel's ``z_i`` and its rate, the rows of ``H^-1(phi) / r`` (Eq. 6) applied to the
+    platform's ``dq_WC`` and ``ddq_WC`` (``phi`` the master's heading, rad; ``L``, ``r`` its
+    model's wheel geometry, m), and a joint's ``dtheta`` and ``ddtheta`` (Eq. 23), in rad/s
+    and rad/s^2: what the master sends each slave in SETPOINT (docs/protocol.md). A slave
+    ramps its own wheel's numbers; :func:`servo` ramps the platform's and maps them to the
+    wheels at each sample: the same set-point, to the last bit or so.
+    """
+    S, C = wheel_directions(phi)
+    B = wheel_matrix(S, C, L)
+    v, a = sp.dq_WC, sp.ddq_WC
+    rate = ((B[0] * v[0] + B[1] * v[1] + B[2] * v[2]) / r,
+            (B[3] * v[0] + B[4] * v[1] + B[5] * v[2]) / r,
+            (B[6] * v[0] + B[7] * v[1] + B[8] * v[2]) / r,
+            sp.dtheta[0], sp.dtheta[1], sp.dtheta[2])
+    slope = ((B[0] * a[0] + B[1] * a[1] + B[2] * a[2]) / r,
+             (B[3] * a[0] + B[4] * a[1] + B[5] * a[2]) / r,
+             (B[6] * a[0] + B[7] * a[1] + B[8] * a[2]) / r,
+             sp.ddtheta[0], sp.ddtheta[1], sp.ddtheta[2])
+    return rate, slope
 
 
 @kernel

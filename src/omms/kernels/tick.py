@@ -4,18 +4,24 @@ At tick ``k`` (time ``t_k = k T``), from the true plant state ``x``:
 
 1. the sensor layer turns ``x`` into the measurement (omms.kernels.sensing), to
    which the actuator layer adds what acted over the last period and, only in the
-   paper's "disturbance known" mode, the true disturbance;
+   paper's "disturbance known" mode, the true disturbance (:func:`observe`,
+   :func:`measurement`);
 2. the law computes the command (and the slaves' set-points) from the
    measurement and the reference: a built-in (omms.kernels.laws.dispatch.control)
-   or, through the same slot, a user's Python law (omms.engine);
+   or, through the same slot, a user's Python law (omms.engine) (:func:`decide`);
 3. the slaves take the command as feed-forward (Section 4.4), the one-sample
    delay and the actuator limits apply;
 4. one row of the time series is written (omms.kernels.records.COLUMNS);
 5. the run stops if the arm's Jacobian is singular or the command not finite,
-   and completes at the last sample.
+   and completes at the last sample (:func:`status`).
 
 The plant is then advanced over the period by omms.kernels.loop.advance (the
 analytic plant) or by the plant object in the same slot (the MuJoCo twin).
+
+The master of the control system (omms.system.master) runs the same tick from what
+comes over its links: :func:`master_tick` is steps 1-2 and 5 from the sensors'
+Readings and what the slaves report applied, through the same :func:`measurement`,
+:func:`decide` and :func:`status` (steps 3 and 4 are the slaves' and the log's).
 """
 from __future__ import annotations
 
@@ -31,16 +37,28 @@ from .plant import arm_disturbance, disturbance_vector
 from .platform import wheel_directions, wheel_speeds
 from .records import (ActuationRow, Applied, DisturbanceMode, LoopState, Measurement,
                       MeasuredRow, Reference, Status, TruthRow)
-from .sensing import measure
+from .sensing import measure, process
 from .slaves import begin
 
-__all__ = ["reference", "observe", "actuate", "write_row", "status", "tick"]
+__all__ = ["reference", "measurement", "observe", "decide", "actuate", "write_row", "status",
+           "master_tick", "tick"]
 
 
 @kernel(inline=True)
 def reference(ref, k: int):
     """The Reference at sample ``k`` of the run's reference table ``ref`` ((n + 1, 9), W)."""
     return Reference(row3(ref, k, 0), row3(ref, k, 3), row3(ref, k, 6))
+
+
+@kernel(inline=True)
+def measurement(sensed, applied, taud, fd, known: bool):
+    """The Measurement the law is given: the sensors' ``sensed`` (posture, its rate, the
+    joints' angles and rates: omms.kernels.sensing.process), the Applied ``applied`` (what
+    acted over the last period) and, only when ``known`` (the paper's simulation), the true
+    arm and friction disturbances ``taud``, ``fd`` (N m; N, N, N m); NaN otherwise."""
+    nan3 = (math.nan, math.nan, math.nan)
+    return Measurement(sensed[0], sensed[1], sensed[2], sensed[3], applied.u, applied.tau,
+                       applied.clipped, taud if known else nan3, fd if known else nan3)
 
 
 @kernel(inline=True)
@@ -55,12 +73,25 @@ def observe(k: int, x, st, run):
     sensed, ss = measure(k, x, st.sensors, run.sensing, ctl.model, run.plant.robot)
     fd = disturbance_vector(x, row3(run.samples, k, 0), row3(run.samples, k, 3), run.plant)
     taud = arm_disturbance(run.tk[k], run.plant.disturbance)
-    nan3 = (math.nan, math.nan, math.nan)
     known = ctl.options.disturbance == DisturbanceMode.KNOWN
-    a = st.applied
-    y = Measurement(sensed[0], sensed[1], sensed[2], sensed[3], a.u, a.tau, a.clipped,
-                    taud if known else nan3, fd if known else nan3)
-    return y, ss, fd, taud
+    return measurement(sensed, st.applied, taud, fd, known), ss, fd, taud
+
+
+@kernel(inline=True)
+def decide(k: int, y, law_state, run, law):
+    """The law's half of tick ``k``: from the Measurement ``y`` to the command.
+
+    Returns ``(Reference, Kinematics, Command, Setpoints, law state, PaperLog)``: the
+    reference at the tick, the measured kinematics and errors (Eqs. 19, 34), and the law's
+    command, set-points, state and log. ``law`` is the slot of a user's law (0 for a
+    built-in).
+    """
+    ctl = run.controller
+    ref = reference(run.ref, k)
+    m = ctl.model
+    kin = kinematics(y.q_WC, y.dq_WC, y.theta, y.dtheta, ref.q_R, m.L1, m.L2, m.L3, ctl.p_P)
+    cmd, sp, law_state, log = control(law, run.tk[k], y, ref, kin, law_state, ctl)
+    return ref, kin, cmd, sp, law_state, log
 
 
 @kernel(inline=True)
@@ -140,21 +171,36 @@ def status(k: int, n: int, detJ: float, cmd) -> int:
 
 
 @kernel(inline=True)
+def master_tick(k: int, rd, ss, applied, law_state, run, law):
+    """The master's control tick ``k`` (omms.system.master): steps 1, 2 and 5 of the
+    module docstring from what comes over the links.
+
+    ``rd`` are the sensors' Readings (the slaves' encoder counts, the board's ADC codes),
+    ``ss`` the SensorState, ``applied`` the Applied the slaves report (their mean outputs
+    over the last period and their clip flags), ``law_state`` the law's state. Returns
+    ``(Measurement, Reference, Kinematics, Command, Setpoints, SensorState, law state,
+    PaperLog, Status)``; the Status is RUNNING, SINGULAR or BAD_COMMAND (never COMPLETED:
+    the master ends its own run).
+    """
+    sensed, ss = process(rd, ss, run.sensing, run.controller.model)
+    nan3 = (math.nan, math.nan, math.nan)
+    y = measurement(sensed, applied, nan3, nan3, False)
+    ref, kin, cmd, sp, law_state, log = decide(k, y, law_state, run, law)
+    code = status(k, -1, kin.detJ, cmd)
+    return y, ref, kin, cmd, sp, ss, law_state, log, code
+
+
+@kernel(inline=True)
 def tick(k: int, x, st, run, out, law):
     """Control tick ``k``: sample ``out[:, k]`` written; ``(LoopState, command, Status)``.
 
     ``x`` is the true State, ``st`` the LoopState, ``run`` the Run, ``law`` the slot
     of a user's law (ignored by the built-ins).
     """
-    ctl = run.controller
-    t = run.tk[k]
-    ref = reference(run.ref, k)
     y, ss, fd, taud = observe(k, x, st, run)
-    m = ctl.model
-    kin = kinematics(y.q_WC, y.dq_WC, y.theta, y.dtheta, ref.q_R, m.L1, m.L2, m.L3, ctl.p_P)
-    cmd, sp, law_state, log = control(law, t, y, ref, kin, st.law, ctl)
+    ref, kin, cmd, sp, law_state, log = decide(k, y, st.law, run, law)
     cmd, servo, held, applied, nsat = actuate(x, y, cmd, sp, st, run.servo)
-    write_row(out, k, t, x, ref, kin, cmd, nsat, fd, taud, log, run.plant.robot, run.p_P,
-              run.exact)
+    write_row(out, k, run.tk[k], x, ref, kin, cmd, nsat, fd, taud, log, run.plant.robot,
+              run.p_P, run.exact)
     return (LoopState(law_state, ss, servo, held, applied), cmd,
             status(k, run.n, kin.detJ, cmd))

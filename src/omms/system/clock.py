@@ -1,60 +1,202 @@
-"""The wall clock of the real-time processes: waiting for a deadline to within microseconds.
+"""The master's clocks: the wall clock of a real-time loop, or the simulator's (lockstep).
 
-A process sleeps until ``spin`` s before its deadline, then spins (yielding the CPU to any
-other runnable process). How long to spin depends on the machine: on bare Linux a sleep
-overshoots by tens of microseconds, on some virtual machines by 2-3 ms at the 99th
-percentile (a halted virtual CPU wakes slowly). :func:`calibrate` measures it when a process
-starts, so that the deadlines hold on both; a real-time process calls it once.
+The master's logic (omms.system.master) asks its clock two things: :meth:`now` (simulated
+time, integer ns) and :meth:`wait` (until a frame arrives on a link or a deadline, and the
+frames that came). Two clocks answer:
+
+* :class:`WallClock` (``omms realtime --clock wall``, and against real devices): the time
+  is the monotonic clock's since the run's start, times the run's speed; a wait sleeps in
+  ``select(2)`` on the links until a byte comes or the deadline, without spinning. A
+  process may also get the real-time scheduler and locked memory (:func:`realtime_setup`).
+* :class:`LockstepClock` (``--clock lockstep``): the master has no time of its own. A wait
+  sends WAIT(deadline) on each link and reads the simulator's answer, TIME(now, length) and
+  the line's bytes that reached the master at ``now`` (docs/protocol.md, "Lockstep"); the
+  master's time is then ``now``. The host's speed and load change nothing in the run.
 """
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import os
+import select
 import time
 
-__all__ = ["wait_until", "calibrate", "spin"]
+from . import protocol as pr
+from .link import LinkLost
 
-#: The least time a wait spins before its deadline (s): the kernel's timer slack.
-SPIN_MIN = 0.0005
-#: The most (s): beyond this the machine is not fit for a 10 ms loop, and a wait that spins
-#: longer would take the CPU from the other process on a 2-core machine.
-SPIN_MAX = 0.004
+__all__ = ["WallClock", "LockstepClock", "realtime_setup", "SIMULATOR_SILENCE_S"]
 
-_spin = SPIN_MIN
-
-
-def spin() -> float:
-    """How long (s) a wait spins before its deadline, as set by :func:`calibrate`."""
-    return _spin
+#: How long (wall s) a lockstep master waits for the simulator's answer before it calls the
+#: link lost (the simulator died without closing its end, or hangs).
+SIMULATOR_SILENCE_S = 120.0
 
 
-#: A sleep that overshoots by more than this (s) in :func:`calibrate` marks a machine whose
-#: wake-ups are slow: its tail is heavy (seen here: p50 0.1 ms, p99 2-3 ms), so the spin is
-#: set to :data:`SPIN_MAX`, not to the worst of a few samples, which misses the tail.
-SLOW_WAKE = 0.0003
+class WallClock:
+    """Simulated time from the monotonic clock (module docstring).
+
+    Parameters
+    ----------
+    links : dict of Link
+    speed : float
+        Simulated seconds per wall second.
+    """
+
+    lockstep = False
+
+    def __init__(self, links: dict, speed: float = 1.0):
+        self.links = links
+        self.speed = float(speed)
+        self._epoch = time.perf_counter_ns()
+
+    def now(self) -> int:
+        """Simulated ns since the clock started."""
+        return int((time.perf_counter_ns() - self._epoch) * self.speed)
+
+    def wall(self, t_ns: int) -> float:
+        """The ``time.perf_counter()`` value (s) at which it is ``t_ns`` of simulated time."""
+        return (self._epoch + t_ns / self.speed) * 1e-9
+
+    def wait(self, deadline_ns: int) -> list:
+        """Until a byte arrives on a link or ``deadline_ns``: ``[(link name, Frame)]``.
+
+        One ``select(2)`` (it wakes at the first byte), then every link read; a deadline in
+        the past reads without waiting.
+        """
+        left = (deadline_ns - self.now()) / self.speed * 1e-9
+        if left > 0:
+            try:
+                select.select([lk.fileno() for lk in self.links.values()], [], [], left)
+            except InterruptedError:      # a signal: the caller looks at its flag
+                pass
+        now = self.now()
+        out = []
+        for name, lk in self.links.items():
+            out += [(name, fr) for fr in lk.receive(now)]
+        return out
+
+    def stall(self, d_ns: int) -> list:
+        """The master stops for ``d_ns`` of simulated time (a fault): it reads nothing (what
+        arrives meanwhile waits in the port, read after the stall). Returns []."""
+        time.sleep(d_ns / self.speed * 1e-9)
+        return []
+
+    def bye(self) -> None:
+        """The run is over (nothing to tell a wall clock)."""
 
 
-def calibrate(samples: int = 100, nap: float = 0.001) -> float:
-    """Measure how late ``time.sleep(nap)`` wakes (``samples`` sleeps, about
-    ``samples * nap`` s) and set the spin: :data:`SPIN_MIN` where every overshoot was under
-    :data:`SLOW_WAKE`, :data:`SPIN_MAX` otherwise. Returns the spin, s."""
-    global _spin
-    worst = 0.0
-    for _ in range(samples):
-        t = time.perf_counter()
-        time.sleep(nap)
-        worst = max(worst, time.perf_counter() - t - nap)
-    _spin = SPIN_MIN if worst < SLOW_WAKE else SPIN_MAX
-    return _spin
+class LockstepClock:
+    """The simulator's time (module docstring); ``links`` by name, as the master's."""
+
+    lockstep = True
+
+    def __init__(self, links: dict):
+        self.links = links
+        self.t = 0
+        self.waits = 0
+        self._env = {name: pr.Parser() for name in links}
+        self._raw = {name: bytearray() for name in links}
+
+    def now(self) -> int:
+        return self.t
+
+    def wait(self, deadline_ns: int) -> list:
+        """WAIT(``deadline_ns``) on each link, then the simulator's TIME and bytes on each:
+        ``[(link name, Frame)]`` that reached the master at the new :meth:`now`."""
+        deadline_ns = max(int(deadline_ns), self.t)
+        payload = pr.pack(pr.WAIT, deadline_ns)
+        for lk in self.links.values():
+            lk.marker(pr.WAIT, payload)
+        self.waits += 1
+        got = {name: self._envelope(name) for name in self.links}
+        times = {t for t, _ in got.values()}
+        if len(times) != 1:
+            raise LinkLost("lockstep", f"the simulator's links disagree on the time: {times}")
+        self.t = times.pop()
+        out = []
+        for name, (_t, data) in got.items():
+            lk = self.links[name]
+            if data:
+                lk._last_rx = self.t
+                frames = lk.parser.feed(data)
+                lk.received += len(frames)
+            else:
+                frames = lk.idle(self.t)
+            out += [(name, fr) for fr in frames]
+        return out
+
+    def _envelope(self, name: str) -> tuple[int, bytes]:
+        """One TIME(now, length) and its ``length`` bytes from link ``name`` (blocking)."""
+        lk, env, raw = self.links[name], self._env[name], self._raw[name]
+        end = time.monotonic() + SIMULATOR_SILENCE_S
+        head = None
+        while True:
+            if head is None:
+                # The envelope's header is a whole frame: look for it at the front.
+                if len(raw) >= pr.frame_bytes(pr.TIME):
+                    n = pr.frame_bytes(pr.TIME)
+                    frames = env.feed(bytes(raw[:n]))
+                    if (len(frames) != 1 or frames[0].addr != pr.SIMULATOR
+                            or frames[0].type != pr.TIME):
+                        raise LinkLost(name, "the simulator's stream is out of step "
+                                             f"(expected TIME, got {bytes(raw[:n]).hex()})")
+                    del raw[:n]
+                    head = pr.unpack(pr.TIME, frames[0].payload)
+                    lk.markers += 1
+            if head is not None and len(raw) >= head[1]:
+                data = bytes(raw[:head[1]])
+                del raw[:head[1]]
+                return head[0], data
+            left = end - time.monotonic()
+            if left <= 0:
+                raise LinkLost(name, f"no answer from the simulator within "
+                                     f"{SIMULATOR_SILENCE_S:g} s")
+            try:
+                r, _, _ = select.select([lk.fileno()], [], [], min(left, 1.0))
+            except InterruptedError:
+                r = []
+            if r:
+                chunk = lk.port.read()
+                if not chunk:
+                    # Readable and empty: on a pseudo-terminal, the other end has closed.
+                    raise LinkLost(name, "the simulator closed its end")
+                raw.extend(chunk)
+
+    def stall(self, d_ns: int) -> list:
+        """The master stops for ``d_ns`` (a fault): the simulated world goes on; returns what
+        reached the master meanwhile (``[(link name, Frame)]``), for it to read after."""
+        end = self.t + d_ns
+        pending = []
+        while self.t < end:
+            pending += self.wait(end)
+        return pending
+
+    def bye(self) -> None:
+        """BYE on each link: the simulator ends the run."""
+        for lk in self.links.values():
+            try:
+                lk.marker(pr.BYE)
+            except LinkLost:
+                pass
 
 
-def wait_until(deadline: float) -> None:
-    """Return at ``deadline`` (``time.perf_counter()`` s): sleep to :func:`spin` s before it,
-    then spin (sub-0.1 ms pacing for the master's ticks and the robot's periods)."""
-    while True:
-        left = deadline - time.perf_counter()
-        if left <= 0.0:
-            return
-        if left > _spin + 0.0001:
-            time.sleep(left - _spin)
+def realtime_setup(priority: int = 50) -> dict:
+    """Ask for the real-time scheduler (``SCHED_FIFO`` at ``priority``) and locked memory
+    (``mlockall``) for this process; ``{"sched_fifo": ..., "mlockall": ...}``, each True or
+    the reason it was refused (a process without CAP_SYS_NICE / CAP_IPC_LOCK gets neither,
+    and runs as an ordinary process)."""
+    out = {}
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        out["sched_fifo"] = True
+    except (OSError, AttributeError) as exc:
+        out["sched_fifo"] = f"refused: {exc}"
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        MCL_CURRENT, MCL_FUTURE = 1, 2
+        if libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
+            out["mlockall"] = True
         else:
-            os.sched_yield()
+            out["mlockall"] = f"refused: {os.strerror(ctypes.get_errno())}"
+    except OSError as exc:
+        out["mlockall"] = f"refused: {exc}"
+    return out

@@ -7,6 +7,10 @@ name              value               fault
 ================  ==================  =================================================
 ``loss``          probability         each frame, either way, is lost
 ``corrupt``       probability         each bit of a frame, either way, flips
+``truncate``      probability         each frame loses its tail (from a uniformly drawn
+                                      byte on: a sender reset in the middle of it)
+``garbage``       probability         a burst of 1-16 random bytes on the line before
+                                      each frame
 ``latency``       s                   each frame is delivered this much later
 ``jitter``        s                   plus a uniform delay in [0, jitter]
 ``cut_at``        s                   from this time on, nothing passes either link
@@ -18,7 +22,9 @@ name              value               fault
 ================  ==================  =================================================
 
 Times are simulated seconds from the start of the run. The random faults draw from a
-generator seeded by the scenario's seed (stream 2), so a run and its faults repeat.
+generator seeded by the scenario's seed (stream 2), in the order the frames are sent: in a
+lockstep run (``--clock lockstep``) that order is the same every time, so a run and its
+faults repeat bit for bit.
 """
 from __future__ import annotations
 
@@ -36,6 +42,8 @@ class FaultSpec:
 
     loss: float = 0.0
     corrupt: float = 0.0
+    truncate: float = 0.0
+    garbage: float = 0.0
     latency: float = 0.0
     jitter: float = 0.0
     cut_at: float = math.inf
@@ -50,7 +58,8 @@ class FaultSpec:
     def text(self) -> str:
         """The spec back as ``--faults`` text (empty for a clean system)."""
         parts = []
-        for name in ("loss", "corrupt", "latency", "jitter", "cut_at", "sensor_stop"):
+        for name in ("loss", "corrupt", "truncate", "garbage", "latency", "jitter", "cut_at",
+                     "sensor_stop"):
             v = getattr(self, name)
             if v != getattr(FaultSpec, name):
                 parts.append(f"{name}={v:g}")
@@ -93,7 +102,7 @@ def parse_faults(spec: str | None) -> FaultSpec:
             raise ConfigError("--faults", f"expected NAME=VALUE, got {item.strip()!r}")
         if name in values:
             raise ConfigError(f"--faults {name}", "given twice")
-        if name in ("loss", "corrupt"):
+        if name in ("loss", "corrupt", "truncate", "garbage"):
             values[name] = _number(name, value, 0.0, 1.0)
         elif name in ("latency", "jitter"):
             values[name] = _number(name, value, 0.0, 1.0)
@@ -110,5 +119,6 @@ def parse_faults(spec: str | None) -> FaultSpec:
             values[name] = _pairs(name, value, lambda text: _number(name, text, 0.0, 60.0))
         else:
             raise ConfigError("--faults", f"unknown fault {name!r} (known: loss, corrupt, "
-                              "latency, jitter, cut_at, slave_reset, master_stall, sensor_stop)")
+                              "truncate, garbage, latency, jitter, cut_at, slave_reset, "
+                              "master_stall, sensor_stop)")
     return FaultSpec(**values)

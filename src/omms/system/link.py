@@ -1,30 +1,64 @@
-"""Serial links of the control system: the two ends, their counters, and the faulty wire.
+"""Serial links of the control system: the ports, the master's end of a link, its counters.
 
-The master opens a link by its device path (:class:`SerialPort`, pyserial: a pseudo-terminal
-here, ``/dev/ttyUSB0`` on a robot); the robot process holds the other end of the
-pseudo-terminal (:class:`FdPort`). :class:`Link` sends frames and parses what arrives.
-:class:`Wire`, at the robot's end, is the cable: it delays, loses and corrupts frames in both
-directions as a :class:`~omms.system.faults.FaultSpec` says.
+The master opens a link by its device path (:class:`SerialPort`: a pseudo-terminal here,
+``/dev/ttyUSB0`` or ``/dev/ttyAMA0`` on a robot) with the serial settings of
+docs/protocol.md; the robot process holds the other end of a pseudo-terminal
+(:class:`FdPort`). :class:`Link` sends frames, numbers them, parses what arrives with the
+inter-byte timeout, and turns a port that fails (``EIO``: the other end is gone, a USB
+adapter pulled out) into :class:`LinkLost`, which the master ends its run on ("link lost").
+The line itself, with its faults, is simulated by omms.system.wire in the robot process.
 """
 from __future__ import annotations
 
-import heapq
+import errno
 import os
 
-import numpy as np
-
 from . import protocol as pr
+from .wire import byte_ns
 
-__all__ = ["FdPort", "SerialPort", "Link", "Wire", "open_pty"]
+__all__ = ["FdPort", "SerialPort", "Link", "LinkLost", "open_pty", "inter_byte_ns",
+           "SERIAL_SETTINGS", "BUS_BAUD"]
+
+#: The bus's baud rate docs/protocol.md recommends (a real device's default).
+BUS_BAUD = 2_000_000
+#: The settings of every link (docs/protocol.md, "Serial settings").
+SERIAL_SETTINGS = {"bytesize": 8, "parity": "N", "stopbits": 1, "xonxoff": False,
+                   "rtscts": False, "dsrdtr": False}
+#: The inter-byte timeout on a link without a baud rate (a pseudo-terminal), ns.
+PTY_INTER_BYTE_NS = 500_000
+
+
+def inter_byte_ns(baud: float | None) -> int:
+    """The inter-byte timeout of a link (docs/protocol.md, "Receiving"), ns: 3.5 character
+    times at ``baud``, or 0.5 ms without one."""
+    return int(round(3.5 * byte_ns(baud))) if baud else PTY_INTER_BYTE_NS
+
+
+class LinkLost(RuntimeError):
+    """A link's port failed (the other end closed, the device went away); one line."""
+
+    def __init__(self, name: str, why: str):
+        super().__init__(f"the {name} link's port failed ({why})")
+        self.link = name
+
+
+def _why(exc: OSError) -> str:
+    code = errno.errorcode.get(exc.errno or 0, "")
+    return f"{code}: {exc.strerror}" if code else str(exc)
 
 
 class FdPort:
-    """One end of a byte stream by file descriptor, non-blocking (the robot's end of a pty)."""
+    """One end of a byte stream by file descriptor, non-blocking (the robot's end of a pty).
+
+    ``read`` returns b"" when nothing is there; :attr:`closed` turns true when the other
+    end has gone (``EIO`` on a pseudo-terminal whose other side nobody holds open).
+    """
 
     def __init__(self, fd: int):
         self.fd = fd
         os.set_blocking(fd, False)
         self._pending = bytearray()
+        self.closed = False
 
     def fileno(self) -> int:
         return self.fd
@@ -37,6 +71,7 @@ class FdPort:
             except (BlockingIOError, InterruptedError):
                 break
             except OSError:          # the other end closed
+                self.closed = True
                 break
             if not b:
                 break
@@ -55,6 +90,7 @@ class FdPort:
                 return               # the pty's buffer is full: the rest waits
             except OSError:
                 self._pending.clear()
+                self.closed = True
                 return
             del self._pending[:n]
 
@@ -66,24 +102,60 @@ class FdPort:
 
 
 class SerialPort:
-    """A serial device by path, through pyserial, non-blocking (the master's end)."""
+    """A serial device by path (the master's end), non-blocking, 8N1, no flow control.
 
-    def __init__(self, path: str):
+    pyserial sets the device up (its baud rate, ``SERIAL_SETTINGS``; on a pseudo-terminal
+    the rate is accepted and has no effect); the bytes then go through the file descriptor
+    directly, so that an I/O error is seen as one (pyserial's ``in_waiting`` raised a bare
+    ``OSError`` from an ioctl). ``read``/``write`` raise :class:`LinkLost` on a failing port.
+    """
+
+    def __init__(self, path: str, baud: int = BUS_BAUD, name: str = "link"):
         import serial
-        self.serial = serial.Serial(path, baudrate=115200, timeout=0, write_timeout=0.1)
+        self.name = name
+        self.path = path
+        try:
+            self.serial = serial.Serial(path, baudrate=baud, timeout=0, write_timeout=0,
+                                        exclusive=True, **SERIAL_SETTINGS)
+        except (OSError, ValueError, serial.SerialException) as exc:
+            raise LinkLost(name, f"cannot open {path} at {baud} baud: {exc}") from None
+        self.fd = self.serial.fileno()
+        os.set_blocking(self.fd, False)
+        self._pending = bytearray()
 
     def fileno(self) -> int:
-        return self.serial.fileno()
+        return self.fd
 
     def read(self) -> bytes:
-        n = self.serial.in_waiting
-        return self.serial.read(n) if n else b""
+        chunks = []
+        while True:
+            try:
+                b = os.read(self.fd, 65536)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError as exc:
+                raise LinkLost(self.name, _why(exc)) from None
+            if not b:
+                break
+            chunks.append(b)
+        return b"".join(chunks)
 
     def write(self, data: bytes) -> None:
-        self.serial.write(data)
+        self._pending.extend(data)
+        while self._pending:
+            try:
+                n = os.write(self.fd, self._pending)
+            except (BlockingIOError, InterruptedError):
+                return               # the device's buffer is full: the rest waits
+            except OSError as exc:
+                raise LinkLost(self.name, _why(exc)) from None
+            del self._pending[:n]
 
     def close(self) -> None:
-        self.serial.close()
+        try:
+            self.serial.close()
+        except Exception:            # noqa: BLE001 - closing a device that went away
+            pass
 
 
 def open_pty() -> tuple[int, str]:
@@ -98,93 +170,90 @@ def open_pty() -> tuple[int, str]:
 
 
 class Link:
-    """Frames over a port: ``send`` one, ``receive`` what has arrived; counters per link."""
+    """The master's end of one link: frames out (numbered), frames in (with the inter-byte
+    timeout), counters.
 
-    def __init__(self, port, name: str):
+    Parameters
+    ----------
+    port : SerialPort or FdPort
+    name : str
+        ``"bus"`` or ``"sensors"``.
+    baud : float, optional
+        The line's baud rate (for the reply timeouts and the inter-byte timeout); None for a
+        line without one (a pseudo-terminal with the ideal wire).
+    """
+
+    def __init__(self, port, name: str, baud: float | None = None):
         self.port = port
         self.name = name
+        self.baud = baud
+        self.byte_ns = byte_ns(baud)
+        self.t_ib = inter_byte_ns(baud)
         self.parser = pr.Parser()
         self.seq = 0
         self.sent = 0
+        self.resent = 0
         self.received = 0
         self.rejected = 0
+        self.markers = 0             # lockstep markers sent and received (not on a real line)
+        self.device_seq: dict[int, int] = {}
+        self.missed = 0              # gaps in the devices' sequence numbers
+        self._last_rx = None         # the time (ns) the last bytes arrived
 
-    def send(self, addr: int, mtype: int, payload: bytes = b"") -> bytes:
-        # 1..255: the master never sends seq 0, which a STATUS's setpoint_seq uses for
-        # "no SETPOINT since power-up" (docs/protocol.md).
-        self.seq = self.seq % 255 + 1
-        frame = pr.encode(addr, mtype, self.seq, payload)
-        self.port.write(frame)
-        self.sent += 1
-        return frame
+    def fileno(self) -> int:
+        return self.port.fileno()
 
-    def receive(self) -> list:
+    def send(self, addr: int, mtype: int, payload: bytes = b"", seq: int | None = None) -> int:
+        """Send one frame; returns its seq. A resend passes the original's ``seq``."""
+        if seq is None:
+            # 1..255: the master never sends seq 0, which a STATUS's setpoint_seq uses for
+            # "no SETPOINT since power-up" (docs/protocol.md).
+            self.seq = self.seq % 255 + 1
+            seq = self.seq
+            self.sent += 1
+        else:
+            self.resent += 1
+        self.port.write(pr.encode(addr, mtype, seq, payload))
+        return seq
+
+    def marker(self, mtype: int, payload: bytes = b"") -> None:
+        """A lockstep message to the simulator (docs/protocol.md, "Lockstep"): seq 0, not
+        counted as a frame on the line."""
+        self.markers += 1
+        self.port.write(pr.encode(pr.SIMULATOR, mtype, 0, payload))
+
+    def receive(self, now_ns: int) -> list:
+        """The frames that have arrived by ``now_ns`` (the clock's time), the inter-byte
+        timeout applied: a partial frame with no byte since ``t_ib`` before ``now_ns`` or
+        more is dropped. (New bytes are taken as the frame's continuation: a reader cannot
+        tell when bytes it reads late arrived; a lockstep simulator wakes the master when
+        the timeout passes, docs/protocol.md.)"""
         data = self.port.read()
-        frames = self.parser.feed(data) if data else []
+        if not data:
+            return self.idle(now_ns)
+        self._last_rx = now_ns
+        frames = self.parser.feed(data)
         self.received += len(frames)
         return frames
 
-    def counters(self) -> dict:
-        return {"sent": self.sent, "received": self.received,
-                "corrupted": self.parser.corrupted + self.parser.oversize,
-                "rejected": self.rejected}
+    def idle(self, now_ns: int) -> list:
+        """The inter-byte timeout's check alone (no read): the frames it completes."""
+        if (self.parser.partial and self._last_rx is not None
+                and now_ns - self._last_rx >= self.t_ib):
+            frames = self.parser.timeout()
+            self.received += len(frames)
+            return frames
+        return []
 
-
-class Wire:
-    """The cable of one link, at the robot's end: frames either way pass through :meth:`carry`.
-
-    Each frame is lost with probability ``loss``, delayed by ``latency`` plus a uniform
-    ``[0, jitter]``, and has each bit flipped with probability ``corrupt``; after ``cut_at``
-    nothing passes. ``now`` is the wire's clock (s, the robot's wall clock times the run's
-    speed: it runs before the plant starts, during the handshake), ``t`` the run's
-    simulated time (for ``cut_at``). ``rng`` is the run's fault generator.
-    """
-
-    def __init__(self, faults, rng: np.random.Generator, name: str):
-        self.f = faults
-        self.rng = rng
-        self.name = name
-        self._queue = []            # (release time, order, direction, bytes)
-        self._order = 0
-        self.lost = {"to_master": 0, "to_robot": 0}
-        self.cut = {"to_master": 0, "to_robot": 0}
-        self.corrupted = {"to_master": 0, "to_robot": 0}
-        self.carried = {"to_master": 0, "to_robot": 0}
-
-    def carry(self, now: float, direction: str, frame: bytes, t: float = 0.0) -> None:
-        """Put one frame on the wire at ``now``, going ``direction`` ("to_master"/"to_robot")."""
-        f = self.f
-        if t >= f.cut_at:
-            self.cut[direction] += 1
-            return
-        if f.loss and self.rng.random() < f.loss:
-            self.lost[direction] += 1
-            return
-        if f.corrupt:
-            bits = np.unpackbits(np.frombuffer(frame, dtype=np.uint8))
-            flips = self.rng.random(bits.size) < f.corrupt
-            if flips.any():
-                frame = np.packbits(bits ^ flips).tobytes()
-                self.corrupted[direction] += 1
-        delay = f.latency + (self.rng.uniform(0.0, f.jitter) if f.jitter else 0.0)
-        self._order += 1
-        heapq.heappush(self._queue, (now + delay, self._order, direction, frame))
-        self.carried[direction] += 1
-
-    def due(self, now: float, direction: str) -> bytes:
-        """The bytes that arrive by ``now`` going ``direction``, in order."""
-        out = []
-        keep = []
-        while self._queue and self._queue[0][0] <= now:
-            item = heapq.heappop(self._queue)
-            if item[2] == direction:
-                out.append(item[3])
-            else:
-                keep.append(item)
-        for item in keep:
-            heapq.heappush(self._queue, item)
-        return b"".join(out)
+    def note_device_seq(self, fr) -> None:
+        """Count the gaps in a device's sequence numbers (answers that never reached us)."""
+        last = self.device_seq.get(fr.addr)
+        if last is not None:
+            self.missed += (fr.seq - last - 1) & 0xFF
+        self.device_seq[fr.addr] = fr.seq
 
     def counters(self) -> dict:
-        return {"lost": dict(self.lost), "cut": dict(self.cut),
-                "corrupted_on_the_wire": dict(self.corrupted), "carried": dict(self.carried)}
+        p = self.parser
+        return {"sent": self.sent, "resent": self.resent, "received": self.received,
+                "corrupted": p.corrupted + p.oversize, "timed_out": p.timed_out,
+                "rejected": self.rejected, "device_frames_missed": self.missed}

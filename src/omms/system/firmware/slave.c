@@ -1,19 +1,37 @@
 /*
- * The omms slave firmware (slave.h, docs/protocol.md): the rate servo, the watchdog and
- * the protocol parser of one motor's slave. C99, no heap, no OS calls, no global state.
+ * The omms slave firmware (slave.h, docs/protocol.md, version 2): the rate servo, the
+ * watchdog and the protocol end of one motor's slave. C99, no heap, no OS calls, no
+ * global state.
  *
- * A SYNC is answered by the step after it (slave.h): handle() marks the STATUS as due,
- * omms_slave_step() queues it once its servo computation is done.
+ * The slave is polled: handle() answers each request addressed to it as its frame
+ * completes (in omms_slave_rx or omms_slave_rx_timeout); a SYNC latches the snapshot that
+ * POLL returns; omms_slave_step() only runs the servo and adds to the latch window.
  */
 #include "slave.h"
 
+#include <float.h>
 #include <math.h>
 #include <string.h>
 
-/* The wire's f32 is IEEE-754 binary32; this code assumes the C float is that format. */
-typedef char omms_float_is_32_bits[sizeof(float) == 4 ? 1 : -1];
+/* The wire's f64 is IEEE-754 binary64, little-endian; this code assumes the C double is
+   that format (64 bits, a 53-bit significand) and copies its bits through a uint64_t. */
+typedef char omms_double_is_64_bits[sizeof(double) == 8 && sizeof(uint64_t) == 8 ? 1 : -1];
+typedef char omms_double_is_binary64[DBL_MANT_DIG == 53 && DBL_MAX_EXP == 1024 ? 1 : -1];
 
-#define OMMS_FLT_MAX 3.4028234663852886e38
+/* Payload lengths. */
+#define LEN_HELLO 1
+#define LEN_HELLO_ACK 2
+#define LEN_SYNC 4
+#define LEN_POLL 0
+#define LEN_STATUS 22
+#define LEN_SETPOINT 24
+#define LEN_RESET 0
+#define LEN_ACK 3
+#define LEN_VERSION_READ 0
+#define LEN_VERSION 5
+#define LEN_CONFIG_READ 1
+#define LEN_CONFIG 9
+#define LEN_ERROR 2
 
 /* --------------------------------------------------------------------- CRC */
 
@@ -39,15 +57,15 @@ uint16_t omms_crc16(const uint8_t *p, int n)
 
 static void put_u16(uint8_t *p, uint16_t v)
 {
-    p[0] = (uint8_t)(v & 0xFF);
+    p[0] = (uint8_t)(v & 0xFFu);
     p[1] = (uint8_t)(v >> 8);
 }
 
 static void put_u32(uint8_t *p, uint32_t v)
 {
-    p[0] = (uint8_t)(v & 0xFF);
-    p[1] = (uint8_t)((v >> 8) & 0xFF);
-    p[2] = (uint8_t)((v >> 16) & 0xFF);
+    p[0] = (uint8_t)(v & 0xFFu);
+    p[1] = (uint8_t)((v >> 8) & 0xFFu);
+    p[2] = (uint8_t)((v >> 16) & 0xFFu);
     p[3] = (uint8_t)(v >> 24);
 }
 
@@ -57,28 +75,24 @@ static uint32_t get_u32(const uint8_t *p)
            ((uint32_t)p[3] << 24);
 }
 
-static void put_f32(uint8_t *p, double x)
+static void put_f64(uint8_t *p, double x)
 {
-    float f;
-    uint32_t u;
-    /* A double beyond float's range converts to an infinity (out-of-range conversion
-       is undefined behaviour in C99, so it is not left to the compiler). */
-    if (x > OMMS_FLT_MAX)
-        f = HUGE_VALF;
-    else if (x < -OMMS_FLT_MAX)
-        f = -HUGE_VALF;
-    else
-        f = (float)x;
-    memcpy(&u, &f, sizeof u);
-    put_u32(p, u);
+    uint64_t u;
+    int i;
+    memcpy(&u, &x, sizeof u);
+    for (i = 0; i < 8; i++)
+        p[i] = (uint8_t)((u >> (8 * i)) & 0xFFu);
 }
 
-static double get_f32(const uint8_t *p)
+static double get_f64(const uint8_t *p)
 {
-    float f;
-    uint32_t u = get_u32(p);
-    memcpy(&f, &u, sizeof f);
-    return (double)f;
+    uint64_t u = 0;
+    double x;
+    int i;
+    for (i = 0; i < 8; i++)
+        u |= (uint64_t)p[i] << (8 * i);
+    memcpy(&x, &u, sizeof x);
+    return x;
 }
 
 static uint16_t saturate16(uint32_t v)
@@ -88,12 +102,13 @@ static uint16_t saturate16(uint32_t v)
 
 /* --------------------------------------------------------------------- replies */
 
-/* Queue one frame of this slave's (its address, its seq); dropped whole if it does not fit. */
+/* Queue one frame of this slave's (its address, its seq); dropped whole if it does not fit
+   (the seq is then not used). */
 static void queue(omms_slave *s, uint8_t type, const uint8_t *payload, uint8_t len)
 {
     uint8_t *f;
     uint16_t crc;
-    int total = (int)len + 7;
+    int total = (int)len + OMMS_OVERHEAD;
     if ((int)s->tx_n + total > OMMS_TX_CAPACITY) {
         s->counters.tx_dropped++;
         return;
@@ -108,18 +123,30 @@ static void queue(omms_slave *s, uint8_t type, const uint8_t *payload, uint8_t l
         memcpy(f + 5, payload, len);
     crc = omms_crc16(f + 1, 4 + (int)len);
     f[5 + len] = (uint8_t)(crc >> 8);
-    f[6 + len] = (uint8_t)(crc & 0xFF);
+    f[6 + len] = (uint8_t)(crc & 0xFFu);
     s->tx_n = (uint16_t)(s->tx_n + total);
     s->tx_seq = (uint8_t)(s->tx_seq + 1);
 }
 
-static void reject(omms_slave *s, uint8_t code, uint8_t detail)
+/* A rejected frame: counted, and answered with ERROR (code, detail) if answer. */
+static void reject(omms_slave *s, int answer, uint8_t code, uint8_t detail)
 {
-    uint8_t p[2];
+    uint8_t p[LEN_ERROR];
     s->counters.rejected++;
+    if (!answer)
+        return;
     p[0] = code;
     p[1] = detail;
-    queue(s, OMMS_ERROR, p, 2);
+    queue(s, OMMS_ERROR, p, LEN_ERROR);
+}
+
+static void ack(omms_slave *s, uint8_t seq, uint8_t result)
+{
+    uint8_t p[LEN_ACK];
+    p[0] = seq;
+    p[1] = result;
+    p[2] = omms_slave_flags(s);
+    queue(s, OMMS_ACK, p, LEN_ACK);
 }
 
 uint8_t omms_slave_flags(const omms_slave *s)
@@ -140,122 +167,215 @@ uint8_t omms_slave_flags(const omms_slave *s)
 
 uint16_t omms_slave_bad_frames(const omms_slave *s)
 {
-    uint32_t a = s->counters.corrupted, b = s->counters.oversize, c = s->counters.rejected;
     /* Each term saturated first, so that the sum cannot wrap. */
-    uint32_t sum = (uint32_t)saturate16(a) + saturate16(b) + saturate16(c);
+    uint32_t sum = (uint32_t)saturate16(s->counters.corrupted) +
+                   (uint32_t)saturate16(s->counters.oversize) +
+                   (uint32_t)saturate16(s->counters.timed_out) +
+                   (uint32_t)saturate16(s->counters.rejected);
     return saturate16(sum);
 }
 
-/* Queue the STATUS answering the SYNC whose tick's low byte is tick: the count of the
-   last step, the mean output and CLIPPED since the previous STATUS (then restarted), and
-   BOOT from power-up until the master's RESET (so that a lost STATUS cannot hide a
-   restart). Called by omms_slave_step only, at its end. */
-static void send_status(omms_slave *s, uint8_t tick)
+/* The snapshot of power-up, before any SYNC. */
+static void latch_none(omms_slave *s)
 {
-    uint8_t p[15];
-    double mean = s->output_n ? s->output_sum / (double)s->output_n : 0.0;
-    put_u32(p, (uint32_t)s->count);
-    put_f32(p + 4, mean);
-    p[8] = omms_slave_flags(s);
-    p[9] = s->setpoint_seq;
-    put_u16(p + 10, omms_slave_bad_frames(s));
-    put_u16(p + 12, saturate16(s->watchdog_trips));
-    p[14] = tick;             /* which SYNC this answers: a late answer is told apart */
-    queue(s, OMMS_STATUS, p, 15);
+    s->latched_tick = OMMS_NO_TICK;
+    s->latched_count = 0;
+    s->latched_mean = 0.0;
+    s->latched_flags = omms_slave_flags(s);
+    s->latched_setpoint_seq = s->setpoint_seq;
+    s->latched_bad_frames = omms_slave_bad_frames(s);
+    s->latched_watchdog_trips = saturate16(s->watchdog_trips);
+}
+
+/* A SYNC(tick) completed, with the encoder at count: the snapshot POLL returns; the
+   window of the mean and CLIPPED restarts, and so does the resend rule's (slave.h). */
+static void latch(omms_slave *s, uint32_t tick, int32_t count)
+{
+    s->latched_tick = tick;
+    s->latched_count = count;
+    s->latched_mean = s->output_n ? s->output_sum / (double)s->output_n : 0.0;
+    s->latched_flags = omms_slave_flags(s);
+    s->latched_setpoint_seq = s->setpoint_seq;
+    s->latched_bad_frames = omms_slave_bad_frames(s);
+    s->latched_watchdog_trips = saturate16(s->watchdog_trips);
     s->output_sum = 0.0;
     s->output_n = 0;
     s->clipped = 0;
+    s->resend_armed = 0;
+}
+
+static void send_status(omms_slave *s)
+{
+    uint8_t p[LEN_STATUS];
+    put_u32(p, s->latched_tick);
+    put_u32(p + 4, (uint32_t)s->latched_count);    /* two's complement on the wire */
+    put_f64(p + 8, s->latched_mean);
+    p[16] = s->latched_flags;
+    p[17] = s->latched_setpoint_seq;
+    put_u16(p + 18, s->latched_bad_frames);
+    put_u16(p + 20, s->latched_watchdog_trips);
+    queue(s, OMMS_STATUS, p, LEN_STATUS);
+}
+
+/* CONFIG_READ's value of item (0 .. OMMS_CONFIG_ITEMS - 1). */
+static double config_item(const omms_slave *s, uint8_t item)
+{
+    const omms_slave_config *c = &s->config;
+    switch (item) {
+    case 0: return (double)c->kind;
+    case 1: return c->counts_per_rad;
+    case 2: return c->dt;
+    case 3: return c->kp;
+    case 4: return c->ki;
+    case 5: return c->gain;
+    case 6: return c->limit;
+    case 7: return c->watchdog;
+    case 8: return c->ramp ? 1.0 : 0.0;
+    default: return s->config_ok ? 1.0 : 0.0;
+    }
+}
+
+/* RESET (docs/protocol.md, "SETPOINT and ACK"): leaves the safe state, clears BOOT (the
+   master has seen the restart and re-based its count), the set-point and the integral;
+   the encoder count, the rate estimate, the counters, setpoint_seq and the trips go on. */
+static void reset(omms_slave *s)
+{
+    s->booted = 0;
+    s->safe = 0;
+    s->has_setpoint = 0;
+    s->resend_armed = 0;      /* the last SETPOINT taken is undone: a resend of it is new */
+    s->integral = 0.0;
+    s->feedforward = 0.0;
+    s->rate = 0.0;
+    s->slope = 0.0;
+    s->since = 0;
 }
 
 /* --------------------------------------------------------------------- frames */
+
+static int device_to_master(uint8_t type)
+{
+    return type == OMMS_HELLO_ACK || type == OMMS_STATUS || type == OMMS_ACK ||
+           type == OMMS_SENSOR_REPORT || type == OMMS_VERSION || type == OMMS_CONFIG ||
+           type == OMMS_ERROR;
+}
+
+/* A broadcast frame (never answered): SYNC and RESET are taken, anything else rejected. */
+static void handle_broadcast(omms_slave *s, uint8_t type, uint8_t len, const uint8_t *p)
+{
+    if (type == OMMS_SYNC && len == LEN_SYNC)
+        latch(s, get_u32(p), s->rx_count);
+    else if (type == OMMS_RESET && len == LEN_RESET)
+        reset(s);
+    else
+        reject(s, 0, 0, 0);
+}
+
+/* A frame addressed to this slave: exactly one answer, but for SYNC (none). */
+static void handle_request(omms_slave *s, uint8_t type, uint8_t len, uint8_t seq,
+                           const uint8_t *p)
+{
+    int want;
+    switch (type) {
+    case OMMS_HELLO: want = LEN_HELLO; break;
+    case OMMS_SYNC: want = LEN_SYNC; break;
+    case OMMS_POLL: want = LEN_POLL; break;
+    case OMMS_SETPOINT: want = LEN_SETPOINT; break;
+    case OMMS_RESET: want = LEN_RESET; break;
+    case OMMS_VERSION_READ: want = LEN_VERSION_READ; break;
+    case OMMS_CONFIG_READ: want = LEN_CONFIG_READ; break;
+    default:
+        /* An unknown type, or one a slave does not serve (SENSOR_REQUEST, WAIT, ...). */
+        reject(s, 1, OMMS_ERR_TYPE, type);
+        return;
+    }
+    if ((int)len != want) {
+        reject(s, 1, OMMS_ERR_LENGTH, type);
+        return;
+    }
+    switch (type) {
+    case OMMS_HELLO:
+        if (p[0] != OMMS_PROTOCOL_VERSION) {
+            reject(s, 1, OMMS_ERR_VERSION, p[0]);
+        } else {
+            uint8_t r[LEN_HELLO_ACK];
+            r[0] = OMMS_PROTOCOL_VERSION;
+            r[1] = s->config.kind;
+            queue(s, OMMS_HELLO_ACK, r, LEN_HELLO_ACK);
+        }
+        break;
+    case OMMS_SYNC:
+        /* A SYNC is the master's to broadcast; addressed, it latches this slave alone and,
+           as every SYNC, is not answered. */
+        latch(s, get_u32(p), s->rx_count);
+        break;
+    case OMMS_POLL:
+        send_status(s);
+        break;
+    case OMMS_SETPOINT: {
+        double ff = get_f64(p), rate = get_f64(p + 8), slope = get_f64(p + 16);
+        if (!isfinite(ff) || !isfinite(rate) || !isfinite(slope)) {
+            reject(s, 1, OMMS_ERR_VALUE, type);
+        } else if (s->safe) {
+            s->counters.ignored++;              /* until RESET */
+            ack(s, seq, OMMS_ACK_SAFE);
+        } else if (s->resend_armed && seq == s->setpoint_seq) {
+            s->counters.duplicates++;           /* its first copy was taken: the ramp and */
+            ack(s, seq, OMMS_ACK_DUPLICATE);    /* the watchdog are not restarted */
+        } else {
+            s->feedforward = ff;
+            s->rate = rate;
+            s->slope = slope;
+            s->since = 0;                       /* restarts the ramp and the watchdog */
+            s->has_setpoint = 1;
+            s->setpoint_seq = seq;
+            s->resend_armed = 1;
+            ack(s, seq, OMMS_ACK_TAKEN);
+        }
+        break;
+    }
+    case OMMS_RESET:
+        reset(s);
+        ack(s, seq, OMMS_ACK_TAKEN);
+        break;
+    case OMMS_VERSION_READ: {
+        uint8_t r[LEN_VERSION];
+        r[0] = OMMS_PROTOCOL_VERSION;
+        r[1] = s->config.kind;
+        r[2] = OMMS_FIRMWARE_MAJOR;
+        r[3] = OMMS_FIRMWARE_MINOR;
+        r[4] = OMMS_FIRMWARE_PATCH;
+        queue(s, OMMS_VERSION, r, LEN_VERSION);
+        break;
+    }
+    default: /* OMMS_CONFIG_READ */
+        if (p[0] >= OMMS_CONFIG_ITEMS) {
+            reject(s, 1, OMMS_ERR_ITEM, p[0]);
+        } else {
+            uint8_t r[LEN_CONFIG];
+            r[0] = p[0];
+            put_f64(r + 1, config_item(s, p[0]));
+            queue(s, OMMS_CONFIG, r, LEN_CONFIG);
+        }
+        break;
+    }
+}
 
 /* A frame whose CRC matched; f points at its start byte. */
 static void handle(omms_slave *s, const uint8_t *f)
 {
     uint8_t addr = f[1], type = f[2], len = f[3], seq = f[4];
-    const uint8_t *p = f + 5;
     s->counters.frames_ok++;
-    if (addr != s->config.address && addr != OMMS_ADDR_BROADCAST) {
-        s->counters.not_for_me++;
-        return;
-    }
-    switch (type) {
-    case OMMS_HELLO:
-        if (len != 1) {
-            reject(s, OMMS_ERR_LENGTH, type);
-        } else if (p[0] != OMMS_PROTOCOL_VERSION) {
-            reject(s, OMMS_ERR_VERSION, p[0]);
-        } else {
-            uint8_t r[2];
-            r[0] = OMMS_PROTOCOL_VERSION;
-            r[1] = s->config.kind;
-            queue(s, OMMS_HELLO_ACK, r, 2);
-        }
-        break;
-    case OMMS_SYNC:
-        if (len != 4) {
-            reject(s, OMMS_ERR_LENGTH, type);
-        } else {
-            /* Answered by the next step, with the count it reads (slave.h). A second SYNC
-               before that step replaces the tick: one STATUS, the later tick. */
-            s->status_due = 1;
-            s->status_tick = p[0];
-        }
-        break;
-    case OMMS_SETPOINT:
-        if (len != 12) {
-            reject(s, OMMS_ERR_LENGTH, type);
-        } else {
-            double ff = get_f32(p), rate = get_f32(p + 4), slope = get_f32(p + 8);
-            if (!isfinite(ff) || !isfinite(rate) || !isfinite(slope)) {
-                s->counters.rejected++;   /* not a valid set-point; no ERROR code for it */
-            } else if (s->safe) {
-                s->counters.ignored++;
-            } else {
-                s->feedforward = ff;
-                s->rate = rate;
-                s->slope = slope;
-                s->since = 0;             /* restarts the ramp and the watchdog */
-                s->has_setpoint = 1;
-                s->setpoint_seq = seq;
-            }
-        }
-        break;
-    case OMMS_RESET:
-        if (len != 0) {
-            reject(s, OMMS_ERR_LENGTH, type);
-        } else {
-            /* A due STATUS stays due (it reports the state after the next step). RESET
-               clears BOOT: the master has seen the restart and re-based its count (the
-               encoder count itself goes on; RESET is not a power-up). */
-            s->booted = 0;
-            s->safe = 0;
-            s->has_setpoint = 0;
-            s->integral = 0.0;
-            s->feedforward = 0.0;
-            s->rate = 0.0;
-            s->slope = 0.0;
-            s->since = 0;
-        }
-        break;
-    case OMMS_HELLO_ACK:
-    case OMMS_STATUS:
-    case OMMS_SENSOR_REPORT:
-    case OMMS_ERROR:
-        /* Device-to-master frames (another device's, or an echo of this one's): never
+    if (device_to_master(type)) {
+        /* Another device's answer, or an echo of this one's, whatever its address: never
            answered, so that no two devices can start talking to each other. */
         s->counters.not_for_me++;
-        break;
-    case OMMS_SENSOR_REQUEST:
-        if (addr == OMMS_ADDR_BROADCAST) {   /* the sensor board's business */
-            s->counters.not_for_me++;
-            break;
-        }
-        reject(s, OMMS_ERR_TYPE, type);
-        break;
-    default:
-        reject(s, OMMS_ERR_TYPE, type);
-        break;
+    } else if (addr == OMMS_ADDR_BROADCAST) {
+        handle_broadcast(s, type, len, f + 5);
+    } else if (addr != s->config.address || addr == OMMS_ADDR_SIMULATOR) {
+        s->counters.not_for_me++;
+    } else {
+        handle_request(s, type, len, seq, f + 5);
     }
 }
 
@@ -271,7 +391,8 @@ static void drop(omms_slave *s, int k)
     s->rx_n = (uint8_t)(n - k);
 }
 
-/* Consume what the buffer holds: frames, rejections, up to the next incomplete frame. */
+/* Consume what the buffer holds: frames, rejections, up to the next incomplete frame.
+   Leaves the buffer empty or starting with a start byte. */
 static void parse(omms_slave *s)
 {
     for (;;) {
@@ -286,10 +407,10 @@ static void parse(omms_slave *s)
         len = s->rx[3];
         if (len > OMMS_MAX_PAYLOAD) {
             s->counters.oversize++;
-            drop(s, 1);               /* resume one byte after the rejected start */
+            drop(s, 1);               /* search again from the byte after the rejected start */
             continue;
         }
-        total = len + 7;
+        total = len + OMMS_OVERHEAD;
         if (s->rx_n < total)
             return;
         crc = (uint16_t)(((uint16_t)s->rx[5 + len] << 8) | s->rx[6 + len]);
@@ -303,11 +424,12 @@ static void parse(omms_slave *s)
     }
 }
 
-void omms_slave_rx(omms_slave *s, const uint8_t *bytes, int n)
+void omms_slave_rx(omms_slave *s, const uint8_t *bytes, int n, int32_t encoder_count)
 {
     int i;
-    if (bytes == NULL)
+    if (bytes == NULL || n <= 0)
         return;
+    s->rx_count = encoder_count;
     for (i = 0; i < n; i++) {
         uint8_t b = bytes[i];
         s->counters.bytes++;
@@ -318,6 +440,20 @@ void omms_slave_rx(omms_slave *s, const uint8_t *bytes, int n)
         s->rx[s->rx_n++] = b;
         parse(s);
     }
+}
+
+void omms_slave_rx_timeout(omms_slave *s)
+{
+    if (s->rx_n == 0)
+        return;
+    s->counters.timed_out++;
+    drop(s, 1);                       /* the partial frame's start byte */
+    parse(s);                         /* its other bytes may hold frames, or their starts */
+}
+
+int omms_slave_partial(const omms_slave *s)
+{
+    return s->rx_n > 0;
 }
 
 int omms_slave_tx(omms_slave *s, uint8_t *out, int cap)
@@ -346,7 +482,7 @@ int omms_slave_init(omms_slave *s, const omms_slave_config *c)
         !(isfinite(c->limit) && c->limit >= 0.0) ||
         !(isfinite(c->watchdog) && c->watchdog >= 0.0) ||
         c->kind > OMMS_KIND_JOINT || c->address == OMMS_ADDR_MASTER ||
-        c->address == OMMS_ADDR_BROADCAST)
+        c->address == OMMS_ADDR_SIMULATOR || c->address == OMMS_ADDR_BROADCAST)
         s->config_ok = 0;
     if (s->config_ok && c->watchdog > 0.0) {
         /* The first step k (0 at the first step after a SETPOINT) with k dt >= watchdog,
@@ -365,6 +501,7 @@ int omms_slave_init(omms_slave *s, const omms_slave_config *c)
         }
         s->watchdog_steps = k;
     }
+    latch_none(s);
     return s->config_ok ? 0 : -1;
 }
 
@@ -372,6 +509,7 @@ double omms_slave_step(omms_slave *s, int32_t encoder_count)
 {
     const omms_slave_config *c = &s->config;
     double out = 0.0;
+    uint8_t clipped = 0;
     s->count = encoder_count;
     if (s->config_ok) {
         double angle = (double)encoder_count / c->counts_per_rad;
@@ -382,8 +520,7 @@ double omms_slave_step(omms_slave *s, int32_t encoder_count)
         if (s->safe || !s->has_setpoint) {
             out = 0.0;
         } else if (s->watchdog_steps != 0 && s->since >= s->watchdog_steps) {
-            s->safe = 1;              /* the watchdog: brake, latch, count (a due STATUS
-                                         is still sent, below, with WATCHDOG set) */
+            s->safe = 1;              /* the watchdog: brake, latch, count */
             s->integral = 0.0;
             s->watchdog_trips++;
             out = 0.0;
@@ -392,14 +529,17 @@ double omms_slave_step(omms_slave *s, int32_t encoder_count)
             double e = s->rate + s->slope * sv - measured;
             s->integral = s->integral + e * c->dt;
             s->error = e;
-            out = s->feedforward + c->gain * (c->kp * e + c->ki * s->integral);
+            if (c->kind == OMMS_KIND_JOINT)
+                out = s->feedforward + c->gain * (c->kp * e + c->ki * s->integral);
+            else
+                out = s->feedforward + c->kp * e + c->ki * s->integral;
             if (c->limit > 0.0) {
                 if (out > c->limit) {
                     out = c->limit;
-                    s->clipped = 1;
+                    clipped = 1;
                 } else if (out < -c->limit) {
                     out = -c->limit;
-                    s->clipped = 1;
+                    clipped = 1;
                 }
             }
             if (s->since < 0xFFFFFFFFu)
@@ -407,13 +547,12 @@ double omms_slave_step(omms_slave *s, int32_t encoder_count)
         }
     }
     s->output = out;
-    s->output_sum += out;
-    s->output_n++;
-    /* A SYNC arrived since the previous step: answer it now, with this step's count and
-       this step's output in the mean (also with an invalid configuration). */
-    if (s->status_due) {
-        s->status_due = 0;
-        send_status(s, s->status_tick);
+    s->last_clipped = clipped;
+    if (clipped)
+        s->clipped = 1;
+    if (s->output_n < 0xFFFFFFFFu) { /* 49 days at 1 kHz without a SYNC: the mean stops */
+        s->output_sum += out;
+        s->output_n++;
     }
     return out;
 }
