@@ -400,7 +400,7 @@ def _cmd_animate(args) -> int:
 
 
 def _realtime_progress(stream):
-    """Live progress of ``omms realtime``: time, the measured errors, period, link errors."""
+    """Live progress of ``omms realtime``: time, the measured errors, the link's misses."""
     state = {"last": 0.0}
     tty = stream.isatty()
 
@@ -409,16 +409,13 @@ def _realtime_progress(stream):
         if now - state["last"] < (0.25 if tty else 2.0) and k != master.n:
             return
         state["last"] = now
-        log = master.log
-        kin = log[-1]["kin"]
-        starts = [e["sync"] for e in log[-200:]]
-        periods = [b - a for a, b in zip(starts, starts[1:])]
-        worst = max(periods) * 1e3 if periods else 0.0
-        errs = sum(link.parser.corrupted + link.parser.oversize + link.rejected
-                   for link in master.links.values())
+        kin = master.log[-1]["kin"]
+        errs = sum(link.parser.corrupted + link.parser.oversize + link.parser.timed_out
+                   + link.rejected for link in master.links.values())
         msg = (f"t {k * master.T:7.2f} s  e1 {kin.e_o[0] * 1e3:7.3f} e2 {kin.e_o[1] * 1e3:7.3f} mm"
-               f"  e4 {kin.e[0] * 1e3:7.3f} mm  period max {worst:5.2f} ms  missing "
-               f"{master.missing['status'] + master.missing['report']}  link errors {errs}")
+               f"  e4 {kin.e[0] * 1e3:7.3f} mm  missing "
+               f"{master.missing['status'] + master.missing['report']}  skipped "
+               f"{len(master.skipped)}  link errors {errs}")
         stream.write(("\r" + msg) if tty else (msg + "\n"))
         stream.flush()
     return show
@@ -426,45 +423,62 @@ def _realtime_progress(stream):
 
 def _cmd_realtime(args) -> int:
     from . import scenario as sc
-    from .system.realtime import ROBOTS, check, run_realtime
+    from .system.master import Timing
+    from .system.realtime import ROBOTS, check, exit_code, run_realtime
 
     _check_duration(args.duration)
     scen = sc.load(args.scenario, list(args.set or []))
     # The run's scenario.toml holds the robot's plant: the folder's identity is that one.
     ran = dataclasses.replace(scen, plant=ROBOTS.get(args.robot, scen.plant))
     check(ran)                   # one line, before any folder is made or anything printed
+    for name, v, lo, hi in (("--reply-timeout", args.reply_timeout, 0.01, 1000.0),
+                            ("--reply-window", args.reply_window, 0.05, 0.9)):
+        if not lo <= v <= hi:
+            raise ConfigError(name, f"must be between {lo:g} and {hi:g} (got {v:g})")
+    if not 0 <= args.retries <= 10:
+        raise ConfigError("--retries", f"must be 0-10 (got {args.retries})")
+    timing = Timing(reply_margin=args.reply_timeout * 1e-3, retries=args.retries,
+                    reply_window=args.reply_window)
+    clock = args.clock or ("wall" if args.bus else "lockstep")
     out = outdir.prepare(args.out, scen.name, "run", [ran], force=args.force,
                          source=_source_dir(args.scenario), suffix="_realtime", log=_say)
     _note_compile([scen])
-    print(f"omms: real-time run of '{scen.name}' (robot: {args.robot}, speed {args.speed:g})"
-          f" -> {out}", file=sys.stderr)
+    where = (f"devices {args.bus}" + (f", {args.sensors}" if args.sensors else "")
+             if args.bus else f"robot: {args.robot}")
+    pace = f", speed {args.speed:g}" if clock == "wall" else ""
+    print(f"omms: real-time run of '{scen.name}' ({where}; clock {clock}{pace}) -> {out}",
+          file=sys.stderr)
     summary = run_realtime(scen, out, duration=args.duration, speed=args.speed,
                            faults=args.faults or "", robot=args.robot,
                            figures=not args.no_figures, compare=not args.no_compare,
-                           reply_window=args.reply_window, copies=args.setpoint_copies,
+                           clock=clock, wire=args.wire, baud=args.baud, timing=timing,
+                           bus=args.bus, sensors=args.sensors,
                            progress=None if args.quiet else _realtime_progress(sys.stderr))
     if not args.quiet and sys.stderr.isatty():
         sys.stderr.write("\n")
     tm = summary["timing"]
-    p = tm["period_s"]
-    print(f"omms: {summary['status']}; {tm['ticks']} ticks; period p50 {p['p50'] * 1e3:.2f} ms, "
-          f"p99 {p['p99'] * 1e3:.2f} ms, max {p['max'] * 1e3:.2f} ms; missed deadlines "
-          f"{tm['missed_deadlines']}; watchdog trips {tm['watchdog_trips_during_run']} during "
-          f"the run, {tm['watchdog_trips_after_run']} after it", file=sys.stderr)
+    line = (f"omms: {summary['status']}; {tm['ticks']} ticks ({tm['skipped_ticks']} skipped); "
+            f"missing answers {tm['missing_replies']['status']} STATUS, "
+            f"{tm['missing_replies']['report']} reports; watchdog trips "
+            f"{tm['watchdog_trips_during_run']} during the run")
+    if clock == "wall" and tm["wall_period_s"]["p50"] is not None:
+        p = tm["wall_period_s"]
+        line += (f"; period p50 {p['p50'] * 1e3:.2f} ms, p99 {p['p99'] * 1e3:.2f} ms, "
+                 f"max {p['max'] * 1e3:.2f} ms")
+    print(line, file=sys.stderr)
     ag = summary.get("agreement")
     if ag is not None:
         bad = [r["signal"] for r in ag["section_5_2"] if not r["holds"]]
-        print("omms: against the offline run: Section 5.2 bounds "
+        print("omms: against the offline run: "
+              + (f"every column within {ag['equal']['worst']:.2g} (relative)" + "; "
+                 if ag.get("equal") else "")
+              + "Section 5.2 bounds "
               + ("hold" if not bad else "broken for " + ", ".join(bad))
               + {None: "", True: "; max |e| after 10 s within the margin",
                  False: "; max |e| after 10 s outside the margin"}[ag["holds_margin"]]
-              + {None: "", True: ", and within Section 5.2's X",
-                 False: ", and not within Section 5.2's X"}[ag["holds_bounds"]]
               + " (agreement.md)", file=sys.stderr)
     print(out)
-    if summary["status"].startswith("interrupted"):
-        return 130                         # Ctrl-C: the shell's convention (128 + SIGINT)
-    return 0 if summary["status"] == "completed" else 1
+    return exit_code(summary["status"])
 
 
 def _cmd_scenarios(args) -> int:
@@ -667,29 +681,48 @@ exit status: 0 done, 2 bad input (one line: omms: error: FIELD: reason).""")
     an.add_argument("--quiet", action="store_true", help="no progress lines")
     an.set_defaults(func=_cmd_animate)
     rt = sub.add_parser("realtime", help="run a scenario on the control system of Section "
-                        "4.4 in real time: master, slave firmware, robot, serial links")
+                        "4.4: master, slave firmware, robot, serial links (docs/control-system.md)")
     rt.add_argument("scenario", nargs="?", default="realistic",
                     help="built-in scenario name or TOML file (default: %(default)s)")
     rt.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="override a scenario value (repeatable)")
     rt.add_argument("--duration", type=float, metavar="S",
                     help="simulated time in s (default, or 0: the path's duration)")
+    rt.add_argument("--clock", choices=("lockstep", "wall"),
+                    help="lockstep: the robot advances only as the master's messages say, the "
+                    "same run on any host (default); wall: real time at --speed (the default "
+                    "with --bus)")
     rt.add_argument("--robot", default="sim", choices=("sim", "twin"),
                     help="the robot's plant: the analytic plant or the MuJoCo twin "
                     "(default: %(default)s)")
     rt.add_argument("--speed", type=float, default=1.0, metavar="X",
-                    help="run X times faster than real time (default: %(default)g)")
+                    help="with --clock wall: run X times faster than real time "
+                    "(default: %(default)g)")
+    rt.add_argument("--wire", default="ideal", choices=("ideal", "bytes"),
+                    help="the simulated line: ideal (frames take no time) or bytes (every "
+                    "byte timed at --baud, the bus shared) (default: %(default)s)")
+    rt.add_argument("--baud", type=float, metavar="N",
+                    help="the line's baud rate, 8N1, no flow control (default 2,000,000: "
+                    "docs/protocol.md)")
+    rt.add_argument("--bus", metavar="DEV",
+                    help="run the master alone against a serial device (e.g. /dev/ttyUSB0): "
+                    "no simulated robot; the run folder is the master's own log")
+    rt.add_argument("--sensors", metavar="DEV", help="with --bus: the sensor board's device")
     rt.add_argument("--faults", metavar="SPEC", help="faults to inject, e.g. "
-                    "loss=0.05,corrupt=1e-4,latency=0.002,jitter=0.001,cut_at=5,"
-                    "slave_reset=3@4,master_stall=4@0.2,sensor_stop=6 (docs/control-system.md)")
+                    "loss=0.05,corrupt=1e-4,truncate=0.01,garbage=0.01,latency=0.002,"
+                    "jitter=0.001,cut_at=5,slave_reset=3@4,master_stall=4@0.2,sensor_stop=6 "
+                    "(docs/control-system.md)")
     rt.add_argument("--out", metavar="DIR", help="output folder (default: runs/NAME_realtime)")
     rt.add_argument("--force", action="store_true", help=FORCE_HELP)
+    rt.add_argument("--reply-timeout", type=float, default=1.0, metavar="MS",
+                    help="how long beyond an answer's own time on the line the master waits "
+                    "for it before asking again (default: %(default)g ms)")
+    rt.add_argument("--retries", type=int, default=2, metavar="N",
+                    help="how many times a request without an answer is sent again within a "
+                    "tick (default: %(default)s)")
     rt.add_argument("--reply-window", type=float, default=0.5, metavar="F",
-                    help="how long the master waits for a tick's answers, as a fraction of its "
-                    "period (default: %(default)g)")
-    rt.add_argument("--setpoint-copies", type=int, default=2, metavar="N",
-                    help="send each SETPOINT N times a tick (1-3; default %(default)s: the bus "
-                    "has no acknowledgement, docs/control-system.md)")
+                    help="polling ends this fraction of a period after the tick "
+                    "(default: %(default)g)")
     rt.add_argument("--no-compare", action="store_true",
                     help="skip the offline run of the same scenario (agreement.md)")
     rt.add_argument("--no-figures", action="store_true", help="skip the PNG figures")

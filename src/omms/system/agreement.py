@@ -26,7 +26,7 @@ import numpy as np
 from ..experiment import PAPER_BOUNDS
 from ..simulation import SimulationResult, simulate
 
-__all__ = ["MARGIN", "FLOORS", "offline", "agreement", "agreement_markdown"]
+__all__ = ["MARGIN", "FLOORS", "offline", "equality", "agreement", "agreement_markdown"]
 
 #: The relative margin on max |e_i| after 10 s, and its absolute floors (SI: m, rad).
 MARGIN = 0.20
@@ -39,6 +39,33 @@ _SCALE = {n: (1e3, "mm") if n in ("e1", "e2", "e4", "e5") else (180 / math.pi, "
 def offline(realtime: SimulationResult) -> SimulationResult:
     """``omms run`` of the real-time run's scenario, seed and duration (the same plant)."""
     return simulate(realtime.scenario, duration=float(realtime.t[-1]))
+
+
+def equality(rt: SimulationResult, off: SimulationResult) -> dict:
+    """How far the two time series are from equal, column by column: max |rt - off| over
+    the rows both cover, relative to the column's scale in the offline run (its largest
+    magnitude; absolute where that is 0), NaN where both are NaN. ``{"worst": x,
+    "column": name, "rows": n, "identical_columns": m}``: a lockstep run on an ideal wire
+    should give the offline run's numbers, to the float rounding of the slaves' arithmetic
+    (docs/control-system.md)."""
+    n = min(rt.data.shape[0], off.data.shape[0])
+    a, b = rt.data[:n], off.data[:n]
+    worst, where, same = 0.0, "", 0
+    for j, name in enumerate(rt.columns):
+        x, y = a[:, j], b[:, j]
+        both = np.isnan(x) & np.isnan(y)
+        if np.all(both | (x == y)):
+            same += 1
+            continue
+        finite = y[np.isfinite(y)]
+        scale = float(np.max(np.abs(finite))) if finite.size else 0.0
+        d = np.where(both, 0.0, np.abs(x - y))
+        d = np.where(np.isnan(d), np.inf, d)
+        r = float(np.max(d)) / (scale if scale > 0 else 1.0)
+        if r > worst:
+            worst, where = r, name
+    return {"worst": worst, "column": where, "rows": int(n), "identical_columns": same,
+            "columns": len(rt.columns)}
 
 
 def agreement(rt: SimulationResult, off: SimulationResult, after: float = 10.0) -> dict:
@@ -77,7 +104,8 @@ def agreement(rt: SimulationResult, off: SimulationResult, after: float = 10.0) 
         bounds.append({"signal": name, "bound": bound, "realtime": None if a is None
                        else round(a, 4), "unit": unit, "holds": None if a is None
                        else bool(a <= bound)})
-    return {"after_s": after, "section_5_2": rows, "margin": margin, "bounds": bounds,
+    return {"after_s": after, "equal": equality(rt, off), "section_5_2": rows,
+            "margin": margin, "bounds": bounds,
             "holds_5_2": all(r["holds"] for r in rows),
             "holds_margin": all(assessed) if assessed else None,
             "holds_bounds": all(r["holds"] for r in bounds) if late.any() else None}
@@ -85,7 +113,11 @@ def agreement(rt: SimulationResult, off: SimulationResult, after: float = 10.0) 
 
 def agreement_markdown(ag: dict, name: str) -> str:
     """``agreement.md``: the two tables of :func:`agreement`."""
+    eq = ag["equal"]
     lines = [f"# Real-time run of '{name}' against the offline run (same scenario and seed)", "",
+             f"Every column of the {eq['rows']} rows within {eq['worst']:.3g} of its scale "
+             f"(worst: {eq['column'] or '-'}; {eq['identical_columns']} of {eq['columns']} "
+             "columns identical).", "",
              "## Section 5.2: the paper's experiment within +-X of its simulation; here "
              "real time within +-X of offline", "",
              "| signal | paper: X | max \\|real time - offline\\| | unit | holds |",

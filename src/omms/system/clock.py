@@ -39,13 +39,16 @@ class WallClock:
     links : dict of Link
     speed : float
         Simulated seconds per wall second.
+    simulator : bool
+        The links lead to a simulated robot (omms.system.robot), which is told BYE at the end.
     """
 
     lockstep = False
 
-    def __init__(self, links: dict, speed: float = 1.0):
+    def __init__(self, links: dict, speed: float = 1.0, simulator: bool = False):
         self.links = links
         self.speed = float(speed)
+        self.simulator = simulator      # the other ends are a simulated robot (it gets BYE)
         self._epoch = time.perf_counter_ns()
 
     def now(self) -> int:
@@ -81,7 +84,14 @@ class WallClock:
         return []
 
     def bye(self) -> None:
-        """The run is over (nothing to tell a wall clock)."""
+        """The run is over: BYE to a simulated robot (a real device gets nothing)."""
+        if not self.simulator:
+            return
+        for lk in self.links.values():
+            try:
+                lk.marker(pr.BYE)
+            except LinkLost:
+                pass
 
 
 class LockstepClock:
@@ -155,11 +165,9 @@ class LockstepClock:
             except InterruptedError:
                 r = []
             if r:
-                chunk = lk.port.read()
-                if not chunk:
-                    # Readable and empty: on a pseudo-terminal, the other end has closed.
-                    raise LinkLost(name, "the simulator closed its end")
-                raw.extend(chunk)
+                # A closed other end is EIO (LinkLost, from the port); an empty read is
+                # what a raw terminal (VMIN = VTIME = 0) gives when it has nothing.
+                raw.extend(lk.port.read())
 
     def stall(self, d_ns: int) -> list:
         """The master stops for ``d_ns`` (a fault): the simulated world goes on; returns what

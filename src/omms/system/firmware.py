@@ -1,7 +1,8 @@
 """The slave firmware (``firmware/slave.c``), built with the system C compiler, and its binding.
 
 The firmware is portable C99 (``firmware/slave.h`` documents its API): the servo of one
-motor, its watchdog and its end of the wire protocol (docs/protocol.md). This module
+motor, its watchdog and its end of the wire protocol (docs/protocol.md, version 2: polled,
+SYNC latches, POLL reads the snapshot, SETPOINT is acknowledged). This module
 compiles it, on first use, with the system compiler (``cc``, or ``$CC``) into a cache
 folder named by a hash of the sources, the flags and the compiler's ``--version``:
 ``$OMMS_CACHE_DIR/firmware/<hash>/`` (default ``~/.cache/omms``). Nothing prebuilt ships.
@@ -15,7 +16,8 @@ folder named by a hash of the sources, the flags and the compiler's ``--version`
 
 The flags are :data:`FLAGS`; ``-ffp-contract=off`` keeps the compiler from fusing
 multiplies and adds, so that the servo gives the bits of omms.kernels.slaves.servo's
-joint branch for the same inputs. A missing compiler or a failed compilation raises
+joint branch for the same inputs (``-pedantic -Wconversion -Werror``: the sources are
+strict C99 with no implicit narrowing). A missing compiler or a failed compilation raises
 :class:`omms.config.ConfigError` (path ``"firmware"``) with the compiler's first error line.
 """
 from __future__ import annotations
@@ -40,7 +42,8 @@ __all__ = ["SOURCES", "FLAGS", "LIBRARY", "POSIX_SHELL", "source_dir", "compiler
 #: The firmware's sources (under :func:`source_dir`), all of them hashed.
 SOURCES = ("slave.h", "slave.c", "slave_posix.c")
 #: The compiler flags of every build.
-FLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off")
+FLAGS = ("-std=c99", "-pedantic", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wconversion", "-Werror",
+         "-ffp-contract=off")
 LIBRARY = "libomms_slave.so"
 POSIX_SHELL = "omms_slave_posix"
 #: Slave kinds (HELLO_ACK's ``kind``).
@@ -148,8 +151,8 @@ class _Config(ctypes.Structure):
 
 class _Counters(ctypes.Structure):
     _fields_ = [(n, ctypes.c_uint32) for n in ("bytes", "frames_ok", "corrupted", "oversize",
-                                                 "rejected", "not_for_me", "ignored",
-                                                 "tx_dropped")]
+                                                 "timed_out", "rejected", "not_for_me",
+                                                 "ignored", "duplicates", "tx_dropped")]
 
 
 class _Slave(ctypes.Structure):
@@ -163,10 +166,15 @@ class _Slave(ctypes.Structure):
                 ("since", ctypes.c_uint32), ("count", ctypes.c_int32),
                 ("started", ctypes.c_uint8), ("has_setpoint", ctypes.c_uint8),
                 ("safe", ctypes.c_uint8), ("setpoint_seq", ctypes.c_uint8),
-                ("booted", ctypes.c_uint8),
+                ("booted", ctypes.c_uint8), ("resend_armed", ctypes.c_uint8),
+                ("last_clipped", ctypes.c_uint8), ("clipped", ctypes.c_uint8),
                 ("output_sum", ctypes.c_double), ("output_n", ctypes.c_uint32),
-                ("clipped", ctypes.c_uint8), ("tx_seq", ctypes.c_uint8),
-                ("status_due", ctypes.c_uint8), ("status_tick", ctypes.c_uint8),
+                ("latched_tick", ctypes.c_uint32), ("latched_count", ctypes.c_int32),
+                ("latched_mean", ctypes.c_double), ("latched_flags", ctypes.c_uint8),
+                ("latched_setpoint_seq", ctypes.c_uint8),
+                ("latched_bad_frames", ctypes.c_uint16),
+                ("latched_watchdog_trips", ctypes.c_uint16),
+                ("tx_seq", ctypes.c_uint8), ("rx_count", ctypes.c_int32),
                 ("watchdog_trips", ctypes.c_uint32),
                 ("counters", _Counters),
                 ("rx", ctypes.c_uint8 * _MAX_FRAME), ("rx_n", ctypes.c_uint8),
@@ -181,8 +189,12 @@ def _load(path: str):
     lib.omms_crc16.restype = ctypes.c_uint16
     lib.omms_slave_init.argtypes = [P, ctypes.POINTER(_Config)]
     lib.omms_slave_init.restype = ctypes.c_int
-    lib.omms_slave_rx.argtypes = [P, ctypes.c_char_p, ctypes.c_int]
+    lib.omms_slave_rx.argtypes = [P, ctypes.c_char_p, ctypes.c_int, ctypes.c_int32]
     lib.omms_slave_rx.restype = None
+    lib.omms_slave_rx_timeout.argtypes = [P]
+    lib.omms_slave_rx_timeout.restype = None
+    lib.omms_slave_partial.argtypes = [P]
+    lib.omms_slave_partial.restype = ctypes.c_int
     lib.omms_slave_step.argtypes = [P, ctypes.c_int32]
     lib.omms_slave_step.restype = ctypes.c_double
     lib.omms_slave_tx.argtypes = [P, ctypes.c_char_p, ctypes.c_int]
@@ -232,6 +244,13 @@ def slave_config(servo, channel: int, address: int | None = None,
                 ki=float(p.joint_ki[i]), gain=float(p.J[i]), limit=float(lim.tau_max[i]))
 
 
+def _int32(name: str, v) -> int:
+    c = int(v)
+    if c != v or not -2 ** 31 <= c < 2 ** 31:
+        raise ValueError(f"{name} {v!r} is not an int32")
+    return c
+
+
 def _check(name: str, value, ok: bool, what: str):
     if not ok:
         raise ConfigError(f"firmware.{name}", f"{value!r}: {what}")
@@ -242,15 +261,18 @@ class CSlave:
 
     ``CSlave(address, kind, counts_per_rad, dt, kp, ki, gain, limit, watchdog, ramp)`` with
     ``kind`` 0 or ``"wheel"``, 1 or ``"joint"``; units as in slave.h. :meth:`rx` gives it
-    bytes, :meth:`step` runs one servo period with an encoder count, :meth:`tx` returns
-    the bytes it has to send. The counters and the servo's state are read-only
-    properties read from the C struct.
+    bytes (with the encoder count at the moment they arrive), :meth:`rx_timeout` tells it
+    the line has been idle for the inter-byte timeout, :meth:`step` runs one servo period
+    with an encoder count, :meth:`tx` returns the bytes it has to send. The counters, the
+    servo's state and the snapshot are read-only properties read from the C struct.
 
-    HELLO_ACK and ERROR are queued by :meth:`rx`; a SYNC is answered by the next
-    :meth:`step`, which queues the STATUS after its servo computation (that step's count;
-    the mean output and CLIPPED of the steps since the previous STATUS, that step's
-    included). Several SYNCs before one step give one STATUS, with the last one's tick.
-    Every STATUS from power-up (construction or :meth:`restart`) until a RESET carries
+    The slave is polled (docs/protocol.md, version 2): every answer (HELLO_ACK, STATUS,
+    ACK, VERSION, CONFIG, ERROR) is queued by :meth:`rx` (or :meth:`rx_timeout`) as the
+    request addressed to it completes, one per request; a broadcast is never answered.
+    A SYNC latches the snapshot (``latched_*``): the count given to that :meth:`rx`, the
+    mean output and CLIPPED of the steps since the previous SYNC, the flags and counters;
+    POLL returns it as STATUS, the same until the next SYNC. :meth:`step` queues nothing.
+    Every snapshot from power-up (construction or :meth:`restart`) until a RESET carries
     BOOT (:data:`omms.system.protocol.FLAG_BOOT`); RESET clears it and never sets it.
     """
 
@@ -261,7 +283,8 @@ class CSlave:
         kinds = {"wheel": WHEEL, "joint": JOINT, WHEEL: WHEEL, JOINT: JOINT}
         _check("kind", kind, kind in kinds, "is wheel (0) or joint (1)")
         _check("address", address, isinstance(address, numbers.Integral)
-               and 1 <= address <= 254, "is an integer 1..254")
+               and 1 <= address <= 253, "is an integer 1..253 (0x00 is the master, 0xFE "
+                                        "the simulator, 0xFF broadcast)")
         for name, v, lo in (("counts_per_rad", counts_per_rad, "pos"), ("dt", dt, "pos"),
                             ("kp", kp, None), ("ki", ki, None), ("gain", gain, None),
                             ("limit", limit, "nonneg"), ("watchdog", watchdog, "nonneg")):
@@ -281,27 +304,32 @@ class CSlave:
 
     # ---- the API
 
-    def rx(self, data: bytes) -> None:
-        """Bytes received (any number, any chunking)."""
+    def rx(self, data: bytes, count: int = 0) -> None:
+        """Bytes received (any number, any chunking); ``count`` is the encoder count at the
+        moment they arrive (an int32), latched if a SYNC completes in them."""
+        c = _int32("encoder count", count)
         data = bytes(data)
         if data:
-            self._lib.omms_slave_rx(ctypes.byref(self._s), data, len(data))
+            self._lib.omms_slave_rx(ctypes.byref(self._s), data, len(data), c)
+
+    def rx_timeout(self) -> None:
+        """The line idle for the inter-byte timeout: a partial frame's start byte is dropped
+        (``timed_out``) and its other bytes searched for frames, again for each part found
+        (the line is still idle) until nothing is held; nothing if none is held."""
+        self._lib.omms_slave_rx_timeout(ctypes.byref(self._s))
 
     def step(self, count) -> float:
         """One servo period with the encoder count since power-up; the output (V or N m).
 
-        If a SYNC arrived since the previous step, its STATUS is queued at the end of
-        this one (with ``count``), for :meth:`tx`.
+        The output joins the latch window (the next SYNC's mean and CLIPPED); nothing is
+        queued.
         """
-        c = int(count)
-        if c != count or not -2 ** 31 <= c < 2 ** 31:
-            raise ValueError(f"encoder count {count!r} is not an int32")
-        return self._lib.omms_slave_step(ctypes.byref(self._s), c)
+        return self._lib.omms_slave_step(ctypes.byref(self._s), _int32("encoder count", count))
 
     def restart(self) -> None:
         """Power-up again (a reset of the microcontroller): every byte of state is lost,
-        the counters included; the configuration is the flashed one. Every STATUS
-        carries BOOT again, until a RESET."""
+        the counters and the snapshot included; the configuration is the flashed one.
+        Every snapshot carries BOOT again, until a RESET."""
         self._lib.omms_slave_init(ctypes.byref(self._s), ctypes.byref(self._cfg))
 
     def tx(self) -> bytes:
@@ -322,24 +350,44 @@ class CSlave:
     frames_ok = property(lambda self: self._c("frames_ok"), doc="frames whose CRC matched")
     corrupted = property(lambda self: self._c("corrupted"), doc="CRC mismatches")
     oversize = property(lambda self: self._c("oversize"), doc="length bytes over 32")
+    timed_out = property(lambda self: self._c("timed_out"),
+                         doc="partial frames dropped by the inter-byte timeout")
     rejected = property(lambda self: self._c("rejected"),
-                        doc="frames for it of an unknown type, wrong length or version")
+                        doc="frames for it of an unknown type, a wrong length or version, a "
+                            "non-finite SETPOINT, an unknown CONFIG item; broadcasts other "
+                            "than SYNC and RESET")
     not_for_me = property(lambda self: self._c("not_for_me"),
                           doc="frames for another device, or of a device-to-master type")
-    ignored = property(lambda self: self._c("ignored"), doc="SETPOINTs ignored in the safe state")
+    ignored = property(lambda self: self._c("ignored"),
+                       doc="SETPOINTs ignored in the safe state (ACK SAFE)")
+    duplicates = property(lambda self: self._c("duplicates"),
+                          doc="SETPOINTs acknowledged as resends (ACK DUPLICATE)")
     tx_dropped = property(lambda self: self._c("tx_dropped"),
                           doc="replies dropped on a full transmit buffer")
     bad_frames = property(lambda self: int(self._lib.omms_slave_bad_frames(ctypes.byref(self._s))),
-                          doc="corrupted + oversize + rejected, saturating at 65535 (STATUS)")
+                          doc="corrupted + oversize + timed_out + rejected, saturating at "
+                              "65535 (now; STATUS carries it as latched)")
     flags = property(lambda self: int(self._lib.omms_slave_flags(ctypes.byref(self._s))),
-                     doc="the flags a STATUS queued now would carry (BOOT included, from "
-                         "power-up until a RESET)")
+                     doc="the flags as they stand now (an ACK's; a SYNC latches them): "
+                         "CLIPPED since the last SYNC, BOOT from power-up until a RESET")
     booted = property(lambda self: bool(self._s.booted),
-                      doc="no RESET since power-up: every STATUS carries BOOT")
-    status_due = property(lambda self: bool(self._s.status_due),
-                          doc="a SYNC arrived: the next step queues its STATUS")
-    status_tick = property(lambda self: int(self._s.status_tick),
-                           doc="the low byte of the tick of the SYNC a due STATUS answers")
+                      doc="no RESET since power-up: every snapshot carries BOOT")
+    partial = property(lambda self: bool(self._lib.omms_slave_partial(ctypes.byref(self._s))),
+                       doc="part of a frame is held (what rx_timeout would drop)")
+    last_clipped = property(lambda self: bool(self._s.last_clipped),
+                            doc="the last step's output was clipped by the limit")
+    clipped = property(lambda self: bool(self._s.clipped),
+                       doc="a step since the last SYNC was clipped (the next CLIPPED)")
+    latched_tick = property(lambda self: int(self._s.latched_tick),
+                            doc="the last SYNC's tick (0xFFFFFFFF before the first)")
+    latched_count = property(lambda self: int(self._s.latched_count),
+                             doc="the encoder count latched by the last SYNC")
+    latched_mean = property(lambda self: float(self._s.latched_mean),
+                            doc="the mean output latched by the last SYNC")
+    latched_flags = property(lambda self: int(self._s.latched_flags),
+                             doc="the flags latched by the last SYNC")
+    window = property(lambda self: (float(self._s.output_sum), int(self._s.output_n)),
+                      doc="(sum, number) of the outputs since the last SYNC")
     watchdog_trips = property(lambda self: int(self._s.watchdog_trips))
     watchdog_steps = property(lambda self: int(self._s.watchdog_steps),
                               doc="the step k after a SETPOINT at which the watchdog trips")
@@ -355,7 +403,10 @@ class CSlave:
     output = property(lambda self: float(self._s.output), doc="last output, V or N m")
     count = property(lambda self: int(self._s.count), doc="last encoder count")
     since = property(lambda self: int(self._s.since), doc="steps since the last SETPOINT")
-    setpoint_seq = property(lambda self: int(self._s.setpoint_seq))
+    setpoint_seq = property(lambda self: int(self._s.setpoint_seq),
+                            doc="the seq of the last SETPOINT taken (0: none yet)")
+    config_ok = property(lambda self: bool(self._s.config_ok),
+                         doc="the configuration is valid (else the output is held at 0)")
     pending = property(lambda self: int(self._s.tx_n), doc="bytes waiting in the transmit queue")
 
     def counters(self) -> dict:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import errno
 import os
+import select
 
 from . import protocol as pr
 from .wire import byte_ns
@@ -122,6 +123,8 @@ class SerialPort:
         self.fd = self.serial.fileno()
         os.set_blocking(self.fd, False)
         self._pending = bytearray()
+        self._poll = select.poll()
+        self._poll.register(self.fd, select.POLLIN)
 
     def fileno(self) -> int:
         return self.fd
@@ -138,6 +141,12 @@ class SerialPort:
             if not b:
                 break
             chunks.append(b)
+        if not chunks:
+            # A raw terminal reads nothing both when it has nothing and when its other end
+            # has gone (a pseudo-terminal's other side closed): poll(2) tells them apart.
+            ev = self._poll.poll(0)
+            if ev and ev[0][1] & (select.POLLHUP | select.POLLERR):
+                raise LinkLost(self.name, "the other end hung up")
         return b"".join(chunks)
 
     def write(self, data: bytes) -> None:

@@ -1,50 +1,92 @@
-"""The master: the omms control tick every ``dt_control`` of wall-clock time, over the links.
+"""The master: the omms control tick every ``dt_control``, over the links (docs/protocol.md).
 
 The master of Section 4.4 (a PIC18F452) runs the laws about every 10 ms. It knows only what
-comes over its two links (docs/protocol.md): the slaves' encoder counts and mean outputs
-(STATUS), and the sensor board's ADC codes (SENSOR_REPORT). Each tick it
+comes over its two links: the slaves' encoder counts and mean outputs (STATUS) and the sensor
+board's ADC codes (SENSOR_REPORT). Each tick (docs/protocol.md, "A tick") it
 
-1. sends SYNC(k) on both links and waits for the seven answers (at most its reply window,
-   half a period by default);
-2. turns them into the measurement with the same kernels as the simulation
-   (omms.kernels.sensing.process: encoders, rate estimators, odometry, the touch sensor's
-   Eq. 47), adds what the slaves say acted over the last period, and computes the law (a
-   built-in kernel, or a Python law through omms.laws);
-3. sends each slave its set-point: the feed-forward and the rate (and slope) it tracks,
-   the wheels' computed from the platform's through Eq. 6 at the measured heading;
-4. sends RESET to a slave that reports its safe state (it recovers from a watchdog trip).
+1. sends SYNC(k) on both links (every device latches) and polls each slave for its STATUS
+   and the board for its report, one request outstanding per link, until the reply window;
+2. computes **the same control tick as omms.simulate** (omms.kernels.tick.master_tick:
+   the sensors' processing, the measurement record, the law, the singularity and finite
+   checks) and applies the same loss-of-tracking rule (omms.simulation.LostWatch) to the
+   errors it measures;
+3. sends each slave its set-point (the wheels' computed from the platform's through Eq. 6
+   at the measured heading, omms.kernels.slaves.motor_setpoints) and waits for its ACK,
+   resending within the tick; a slave that reported a watchdog trip or a restart gets RESET
+   first.
 
-It keeps the period on an absolute schedule (``t0 + k T / speed``) and records each tick's
-start, its end and what it saw, for the time series and ``timing.json``.
+Its time comes from a clock (omms.system.clock): the wall clock of a real-time loop, which
+skips a tick that is late rather than running it in a burst, or the simulator's in a
+lockstep run. It records each tick for the time series and ``timing.json``.
 """
 from __future__ import annotations
 
-import gc
 import math
-import select
 import time
+from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 
 from .. import engine, laws as laws_mod, pack
+from ..kernels.records import Applied, Estimator, Readings, SensorState, Status
 from ..sensors import calibration
-from ..kernels.platform import wheel_directions, wheel_matrix
-from ..kernels.records import (Applied, Command, Estimator, Measurement, Readings, SensorState,
-                               Status)
+from ..simulation import LostWatch
 from . import protocol as pr
-from .counts import EncoderTrack, full_tick
-from .clock import calibrate, wait_until
-from .link import Link, SerialPort
+from .counts import EncoderTrack
+from .link import LinkLost
 
-__all__ = ["Master", "MasterError"]
+__all__ = ["Master", "MasterError", "Timing", "LINK_TIMEOUT_TICKS"]
 
-_NAN3 = (math.nan, math.nan, math.nan)
-#: Ticks without any slave's STATUS after which the master ends the run ("link lost").
+#: Ticks without a valid frame from a slave after which it is lost and the run ends.
 LINK_TIMEOUT_TICKS = 10
+#: The wait between two HELLOs at power-up (s).
+HELLO_EVERY = 0.05
+#: What the master reads of each slave's configuration (docs/protocol.md, CONFIG items).
+CONFIG_ITEMS = tuple(range(len(pr.CONFIG_ITEMS)))
 
 
 class MasterError(RuntimeError):
-    """The master cannot start (no answer at power-up); one line."""
+    """The master cannot start (a device does not answer, or is not what it should be)."""
+
+
+@dataclass(frozen=True)
+class Timing:
+    """The master's timing rules (docs/protocol.md, "Who talks when" and "A tick").
+
+    reply_margin : float
+        s added to an answer's own time on the line (its bytes at the baud and the device's
+        turnaround) before a request is given up and sent again.
+    retries : int
+        How many times a request without an answer is sent again (same seq).
+    reply_window : float
+        Polling ends this fraction of a period after the tick.
+    setpoint_window : float
+        Set-points (and their resends) end this fraction of a period after the tick.
+    turnaround : float
+        s, a device's longest time to start its answer, beyond two character times.
+    """
+    reply_margin: float = 1e-3
+    retries: int = 2
+    reply_window: float = 0.5
+    setpoint_window: float = 0.9
+    turnaround: float = 50e-6
+
+
+class _Request:
+    """One request of an exchange and what answers it."""
+    __slots__ = ("addr", "mtype", "payload", "answer", "accept", "tries", "seq", "sent",
+                 "reply", "timeout")
+
+    def __init__(self, addr, mtype, payload=b"", answer=None, accept=None):
+        self.addr, self.mtype, self.payload = addr, mtype, payload
+        self.answer = answer           # the answer's type (for its length on the line)
+        self.accept = accept           # frame -> bool; default: from addr, of type answer
+        self.tries = 0
+        self.seq = None
+        self.sent = 0
+        self.reply = None
+        self.timeout = 0
 
 
 class Master:
@@ -53,417 +95,500 @@ class Master:
     Parameters
     ----------
     scenario : Scenario
-    bus, sensors : str
-        Device paths of the two links (``/dev/pts/N``, ``/dev/ttyUSB0``).
+    links : dict
+        ``{"bus": Link, "sensors": Link}`` (omms.system.link); ``sensors`` may be missing
+        (a master against a bus alone: the touch sensor is then read as lost).
+    clock : WallClock or LockstepClock
     duration : float
-        Simulated seconds to run.
-    speed : float
-        Wall-clock speed-up: the master's period is ``dt_control / speed`` s.
+        Simulated seconds to run (``n = duration / dt_control`` ticks after tick 0).
     law : object, optional
-        A Python law (omms.laws) instead of the scenario's.
-    faults : FaultSpec
+        A Python law (omms.laws) instead of the scenario's built-in.
+    faults : FaultSpec, optional
         The master's own faults (``master_stall``).
-    reply_timeout : float
-        The longest the master waits for a tick's answers, as a fraction of its period
-        (0.5: 5 ms of the 10 ms). It stops waiting as soon as all seven are in. (A window
-        fitted to the answers' recent delays, about 2 ms, was tried: a clean link then had
-        5 % of its answers late and its errors grew by up to 50 %; benchmarks/README.md.)
-    copies : int
-        How many times each SETPOINT is sent per tick (:meth:`_setpoints`).
+    timing : Timing
     """
 
-    def __init__(self, scenario, bus: str, sensors: str, duration: float, speed: float = 1.0,
-                 law=None, faults=None, reply_timeout: float = 0.5, copies: int = 2):
+    def __init__(self, scenario, links: dict, clock, duration: float, law=None, faults=None,
+                 timing: Timing = Timing()):
         self.s = scenario
-        self.speed = speed
+        self.links = links
+        self.clock = clock
+        self.timing = timing
         self.T = scenario.sim.dt_control
+        self.T_ns = int(round(self.T * 1e9))
         self.n = int(round(duration / self.T))
-        self.links = {"bus": Link(SerialPort(bus), "bus"),
-                      "sensors": Link(SerialPort(sensors), "sensors")}
-        self._fds = [link.port.fileno() for link in self.links.values()]
         self.faults = faults
-        self.reply_timeout = reply_timeout * self.T / speed
-        self.copies = copies
         self.K = engine.get(scenario.engine)
         run, _x0, st = pack.run_records(scenario, self.n + 1)
         self.run = run
-        self.ctl = run.controller
         self.law_state = st.law
         self.sensor_state = st.sensors
-        self.sensing = run.sensing
         self.slot = laws_mod.LawSlot(law, scenario, run) if law is not None else None
+        self._tick_fn = engine.master_tick(scenario.engine, law=self.slot is not None)
         self.slaves_on = scenario.hierarchy.enabled
-        self.status = {a: None for a in pr.SLAVES}
+        self.watch = LostWatch(scenario.sim, self.T)
+        self.status = {a: None for a in pr.SLAVES}      # the latest STATUS fields of each
+        self.status_tick = {a: None for a in pr.SLAVES}
+        self.tracks = {a: EncoderTrack() for a in pr.SLAVES}
+        self.boot_seen = {a: False for a in pr.SLAVES}
+        self.heard = {a: 0 for a in pr.SLAVES}            # ticks since a valid frame
         self.report = None
-        self.log = []            # per tick: a dict of what the master saw and did
+        self.devices = {}                                 # addr -> {"version", "config"}
+        self.log = []                                     # per tick: what it saw and did
         self.events = []
+        self.skipped = []                                 # ticks skipped (late)
         self.missing = {"status": 0, "report": 0}
+        self.stale = 0                                    # STATUS of an older SYNC
+        self.late = 0                                     # answers after their timeout
+        self.errors = 0                                   # ERROR frames from devices
+        self.unanswered = {"poll": 0, "report": 0, "setpoint": 0, "reset": 0}
         self.resets = 0
-        self.late = 0                 # answers that came after their tick's reply window
-        self.sent = {}                # tick -> the six commands sent (u1..u3 V, tau1..3 N m)
-        self.rejected = 0
-        self.stalled = set()
+        self.sent = {}                  # tick -> the six commands sent (u1..u3 V, tau1..3 N m)
         self.code = Status.RUNNING
         self.stop_reason = ""
-        self.board_silent = 0         # ticks in a row without a SENSOR_REPORT
-        self.bus_silent = 0           # ticks in a row without any STATUS
-        # The loss-of-tracking stop (sim.lost_*), on what the master measures: it cannot
-        # know the true errors the offline check uses (omms.simulation._LostWatch).
-        self.lost_run = 0             # ticks in a row beyond sim.lost_error
-        self.lost_need = int(round(scenario.sim.lost_time / self.T))
-        self.detJ_sign = 0.0          # det J's sign at the start
-        self.tracks = [EncoderTrack() for _ in pr.SLAVES]   # the counts (omms.system.counts)
-        self.status_tick = [None] * 6       # the tick of the latest STATUS of each slave
-        self.boot_seen = [False] * 6        # BOOT seen, its RESET sent, not yet cleared
+        self.stop_signal = 0            # a signal's number, set by the process's handler
+        self.board_silent = 0
+        self.theta0 = None
+        self.t0_ns = 0
+        self._k = 0
 
-    # -- power-up ---------------------------------------------------------------
+    # -- frames as they come --------------------------------------------------------
 
-    def _await(self, want: dict, timeout: float, again=None, every: float = 0.05) -> dict:
-        """Frames until ``want`` (addr -> type) are all in, or ``timeout`` wall s.
+    def _dispatch(self, name: str, fr) -> None:
+        """Whatever arrives, whenever: STATUS and SENSOR_REPORT are data (late or not)."""
+        link = self.links[name]
+        if fr.addr == pr.SIMULATOR or fr.type not in pr.DEVICE_TYPES:
+            link.rejected += 1
+            return
+        link.note_device_seq(fr)
+        if fr.addr in self.heard:
+            self.heard[fr.addr] = 0
+        try:
+            fields = pr.unpack(fr.type, fr.payload)
+        except Exception:                    # noqa: BLE001 - a wrong length: rejected
+            link.rejected += 1
+            return
+        if fr.type == pr.STATUS and fr.addr in self.status:
+            self._observe(fr.addr, fields)
+        elif fr.type == pr.SENSOR_REPORT and fr.addr == pr.BOARD:
+            if fields[0] == (self._k & 0xFFFFFFFF):
+                self.report = fields
+        elif fr.type == pr.ERROR:
+            self.errors += 1
+            if len(self.events) < 1000:
+                self.events.append((self.clock.now() * 1e-9,
+                                    f"{name}: ERROR {fields} from {fr.addr:#04x}"))
 
-        ``again()`` (re)sends the request, at once and every ``every`` s while answers
-        are missing: at power-up a lost frame is asked for again.
-        """
-        got = {}
-        now = time.perf_counter()
-        end, resend = now + timeout, now
-        while time.perf_counter() < end and len(got) < len(want):
-            if again is not None and time.perf_counter() >= resend:
-                again(set(want) - set(got))
-                resend = time.perf_counter() + every
-            for name, link in self.links.items():
-                for fr in link.receive():
-                    if want.get(fr.addr) == fr.type:
-                        got[fr.addr] = fr
-                    elif fr.type == pr.ERROR:
-                        self.events.append((0.0, f"{name}: ERROR from {fr.addr:#x}: "
-                                                 f"{pr.unpack(pr.ERROR, fr.payload)}"))
-            self._wait_input(min(end, time.perf_counter() + 0.002))
-        return got
+    def _observe(self, a: int, st: tuple) -> None:
+        """A STATUS of slave ``a`` (its snapshot of the SYNC of ``st[0]``)."""
+        tick = st[0]
+        if tick == pr.NO_TICK:
+            return
+        k = self._k
+        # The tick field is the SYNC's 32-bit tick: the most recent tick <= k with it.
+        tick = k - ((k - tick) & 0xFFFFFFFF)
+        if self.status_tick[a] is not None and tick <= self.status_tick[a]:
+            return                          # a snapshot already seen (a repeated POLL)
+        if tick != k:
+            self.stale += 1
+        self.status[a], self.status_tick[a] = st, tick
+        restarted = False
+        if st[3] & pr.FLAG_BOOT:
+            restarted = bool(self.tracks[a].known) and not self.boot_seen[a]
+            self.boot_seen[a] = True
+            if restarted:
+                self.events.append((tick * self.T, f"slave {a} restarted: its count re-based"))
+        else:
+            self.boot_seen[a] = False
+        self.tracks[a].observe(tick, int(st[1]), restarted)
 
-    def _wait_input(self, deadline: float) -> None:
-        """Until a byte arrives on either link or ``deadline`` (perf_counter s): select(2),
-        which wakes at once, where a sleep's granularity would add tens of microseconds."""
-        left = deadline - time.perf_counter()
-        if left > 0:
-            select.select(self._fds, [], [], left)
+    # -- requests ---------------------------------------------------------------------
+
+    def _timeout_ns(self, link, req: _Request) -> int:
+        """The reply timeout of ``req`` on ``link``: the answer's bytes and the request's at
+        the line's baud, the turnaround (plus two characters), the margin."""
+        tm = self.timing
+        nbytes = pr.frame_bytes(req.mtype) + (pr.frame_bytes(req.answer) if req.answer else 0)
+        return int(round((tm.turnaround + tm.reply_margin) * 1e9
+                         + (nbytes + 2) * link.byte_ns))
+
+    def _exchange(self, plan: dict, deadline_ns: int, retries: int | None = None) -> None:
+        """Run the requests of ``plan`` (``{link name: [requests]}``): each link's in turn,
+        one outstanding at a time, the links side by side, until all are answered or given
+        up, or ``deadline_ns``. Each request's ``reply`` is its answer (or None)."""
+        retries = self.timing.retries if retries is None else retries
+        queues = {name: deque(reqs) for name, reqs in plan.items() if reqs}
+        active = {}
+        clock = self.clock
+        while queues or active:
+            now = clock.now()
+            if now >= deadline_ns:
+                break
+            for name in list(queues):
+                if name not in active:
+                    req = queues[name].popleft()
+                    if not queues[name]:
+                        del queues[name]
+                    link = self.links[name]
+                    req.timeout = req.timeout or self._timeout_ns(link, req)
+                    req.seq = link.send(req.addr, req.mtype, req.payload)
+                    req.tries, req.sent = 1, now
+                    active[name] = req
+            for name, req in list(active.items()):
+                if now >= req.sent + req.timeout:
+                    if req.tries <= retries:
+                        self.links[name].send(req.addr, req.mtype, req.payload, seq=req.seq)
+                        req.tries += 1
+                        req.sent = now
+                    else:
+                        del active[name]
+                        self._given_up(req)
+                        if name in queues:
+                            continue
+            if not active and not queues:
+                break
+            wake = min([r.sent + r.timeout for r in active.values()] + [deadline_ns])
+            for name, fr in clock.wait(wake):
+                self._dispatch(name, fr)
+                req = active.get(name)
+                if req is not None and self._answers(req, fr):
+                    req.reply = fr
+                    if clock.now() > req.sent + req.timeout:
+                        self.late += 1
+                    del active[name]
+            self._check_signal()
+        for req in active.values():
+            self._given_up(req)
+        for reqs in queues.values():
+            for req in reqs:
+                self._given_up(req)
+
+    @staticmethod
+    def _answers(req: _Request, fr) -> bool:
+        if fr.addr != req.addr:
+            return False
+        if req.accept is not None:
+            return req.accept(fr)
+        if fr.type == pr.ERROR:
+            return True
+        if fr.type != req.answer:
+            return False
+        if fr.type == pr.ACK:
+            return len(fr.payload) == 3 and fr.payload[0] == req.seq
+        return True
+
+    def _given_up(self, req: _Request) -> None:
+        kind = {pr.POLL: "poll", pr.SENSOR_REQUEST: "report", pr.SETPOINT: "setpoint",
+                pr.RESET: "reset"}.get(req.mtype)
+        if kind is not None and req.reply is None:
+            self.unanswered[kind] += 1
+
+    def _check_signal(self) -> None:
+        if self.stop_signal and not self.stop_reason:
+            self.stop_reason = "interrupted"
+
+    # -- power-up ---------------------------------------------------------------------
 
     def start(self, timeout: float = 5.0) -> None:
-        """HELLO, RESET and the potentiometers' calibration (docs/protocol.md, "Timing").
-
-        Each request is repeated every 50 ms until it is answered (a lost frame), for at
-        most ``timeout`` s (wall clock); MasterError names what never answered.
-        """
-        bus, sen = self.links["bus"], self.links["sensors"]
-
-        def hello(missing):
-            if missing & set(pr.SLAVES):
-                bus.send(pr.BROADCAST, pr.HELLO, pr.pack(pr.HELLO, pr.VERSION))
-            if pr.BOARD in missing:
-                sen.send(pr.BROADCAST, pr.HELLO, pr.pack(pr.HELLO, pr.VERSION))
-        want = {a: pr.HELLO_ACK for a in pr.SLAVES}
-        want[pr.BOARD] = pr.HELLO_ACK
-        got = self._await(want, timeout, hello)
-        missing = sorted(set(want) - set(got))
+        """HELLO, VERSION, CONFIG, RESET and the potentiometers' calibration
+        (docs/protocol.md, "A tick", power-up). A device that does not answer HELLO within
+        ``timeout`` s (HELLO again every 50 ms), or is of the wrong kind, is a MasterError."""
+        bus = self.links["bus"]
+        sensors = "sensors" in self.links
+        every = int(HELLO_EVERY * 1e9)
+        tries = max(1, int(timeout / HELLO_EVERY))
+        hello = pr.pack(pr.HELLO, pr.VERSION)
+        plan = {"bus": [self._req(a, pr.HELLO, hello, pr.HELLO_ACK, every) for a in pr.SLAVES]}
+        if sensors:
+            plan["sensors"] = [self._req(pr.BOARD, pr.HELLO, hello, pr.HELLO_ACK, every)]
+        end = self.clock.now() + int(timeout * 1e9) * (len(pr.SLAVES) + 1)
+        self._exchange(plan, end, retries=tries)
+        missing = [r.addr for reqs in plan.values() for r in reqs
+                   if r.reply is None or r.reply.type != pr.HELLO_ACK]
         if missing:
             raise MasterError("no HELLO_ACK from " + ", ".join(f"{a:#04x}" for a in missing)
                               + f" within {timeout:g} s")
-        for a in pr.SLAVES:
-            bus.send(a, pr.RESET)
-        # The joints' absolute angles: the potentiometers at rest, averaged (docs/sensors.md).
-        chans = self.s.sensors.joint.pot_channels()
-        reads = []
-        for _ in range(self.s.sensors.pot_startup_samples):
-            fr = self._await({pr.BOARD: pr.SENSOR_REPORT}, timeout, lambda _m: sen.send(
-                pr.BOARD, pr.SENSOR_REQUEST, pr.pack(pr.SENSOR_REQUEST, 1))).get(pr.BOARD)
-            if fr is None:
-                raise MasterError(f"no SENSOR_REPORT from the sensor board within {timeout:g} s")
-            codes = pr.unpack(pr.SENSOR_REPORT, fr.payload)[4:7]
-            reads.append([self.K.adc.pot_value(float(codes[i]), chans[i]) for i in range(3)])
-        theta0 = tuple(float(v) for v in np.mean(np.array(reads), axis=0))
-        if calibration.draw(self.s).fixture:
+        for reqs in plan.values():
+            for r in reqs:
+                version, kind = pr.unpack(pr.HELLO_ACK, r.reply.payload)
+                want = (pr.KIND_BOARD if r.addr == pr.BOARD else
+                        pr.KIND_WHEEL if r.addr in pr.WHEELS else pr.KIND_JOINT)
+                if kind != want:
+                    raise MasterError(f"device {r.addr:#04x} says it is of kind {kind}, "
+                                      f"not {want} (0 wheel, 1 joint, 2 sensor board)")
+                self.devices[r.addr] = {"protocol": version, "kind": kind}
+        # What each device is: its firmware's version and (slaves) its configuration.
+        plan = {"bus": [self._req(a, pr.VERSION_READ, b"", pr.VERSION_REPLY)
+                        for a in pr.SLAVES]
+                + [self._req(a, pr.CONFIG_READ, pr.pack(pr.CONFIG_READ, i), pr.CONFIG)
+                   for a in pr.SLAVES for i in CONFIG_ITEMS]}
+        if sensors:
+            plan["sensors"] = [self._req(pr.BOARD, pr.VERSION_READ, b"", pr.VERSION_REPLY)]
+        self._exchange(plan, self.clock.now() + int(timeout * 1e9))
+        for reqs in plan.values():
+            for r in reqs:
+                if r.reply is None or r.reply.type == pr.ERROR:
+                    continue
+                d = self.devices[r.addr]
+                if r.mtype == pr.VERSION_REPLY - 1:       # VERSION_READ
+                    v = pr.unpack(pr.VERSION_REPLY, r.reply.payload)
+                    d["firmware"] = f"{v[2]}.{v[3]}.{v[4]}"
+                else:
+                    item, value = pr.unpack(pr.CONFIG, r.reply.payload)
+                    d.setdefault("config", {})[pr.CONFIG_ITEMS[item]] = value
+        self._reset_all()
+        self._calibrate(timeout)
+
+    def _req(self, addr, mtype, payload, answer, timeout_ns: int = 0) -> _Request:
+        r = _Request(addr, mtype, payload, answer)
+        r.timeout = timeout_ns
+        return r
+
+    def _reset_all(self) -> None:
+        plan = {"bus": [self._req(a, pr.RESET, b"", pr.ACK) for a in pr.SLAVES]}
+        self._exchange(plan, self.clock.now() + int(1e9))
+
+    def _calibrate(self, timeout: float) -> None:
+        """The joints' absolute angles: the pots at rest, averaged (docs/sensors.md)."""
+        K = self.K
+        sn = self.run.sensing
+        if "sensors" in self.links:
+            chans = self.s.sensors.joint.pot_channels()
+            reads = []
+            for _ in range(self.s.sensors.pot_startup_samples):
+                r = self._req(pr.BOARD, pr.SENSOR_REQUEST, pr.pack(pr.SENSOR_REQUEST, 1),
+                              pr.SENSOR_REPORT, int(HELLO_EVERY * 1e9))
+                self._exchange({"sensors": [r]}, self.clock.now() + int(timeout * 1e9),
+                               retries=max(1, int(timeout / HELLO_EVERY)))
+                if r.reply is None or r.reply.type != pr.SENSOR_REPORT:
+                    raise MasterError(f"no SENSOR_REPORT of the potentiometers within "
+                                      f"{timeout:g} s")
+                rep = pr.unpack(pr.SENSOR_REPORT, r.reply.payload)
+                from ..kernels import adc
+                reads.append([adc.pot_value(float(rep[4 + i]), chans[i]) for i in range(3)])
+            theta0 = tuple(float(v) for v in np.mean(np.array(reads), axis=0))
+        else:
+            theta0 = tuple(float(v) for v in self.s.theta0)
+        if calibration.draw(self.s).fixture or "sensors" not in self.links:
             # Homed in a fixture (omms.sensors.calibration): its angles are the absolute
             # ones; the pots were read all the same, as the offline run reads them.
             theta0 = tuple(float(v) for v in self.s.theta0)
-        self.sensing = self.sensing._replace(theta0=theta0)
+        sn = sn._replace(theta0=theta0)
+        self.run = self.run._replace(sensing=sn)
         # At rest at power-up: the encoders read 0, the estimators start there.
         zero = (0.0, 0.0, 0.0)
-        th_hat, w_hat = self.K.sensing.encoder_angles(
-            Readings(zero, zero, False, 0.0, 0.0, 0.0), self.sensing)
+        th_hat, w_hat = K.sensing.encoder_angles(Readings(zero, zero, False, 0.0, 0.0, 0.0), sn)
         ss = self.sensor_state
         self.sensor_state = SensorState(ss.q_WC, w_hat, Estimator(th_hat, zero),
                                         Estimator(w_hat, zero))
         self.theta0 = theta0
 
-    # -- one tick ---------------------------------------------------------------
+    def warm(self) -> None:
+        """Run the compiled kernels of a tick once, results discarded: a kernel's first call
+        loads its machine code (tens of ms), which must not happen on the schedule."""
+        z = (0.0, 0.0, 0.0)
+        rd = Readings(z, z, True, 512.0, 512.0, 0.0)
+        if self.slot is None:
+            self._tick_fn(0, rd, self.sensor_state, Applied(z, z, (False,) * 6),
+                          self.law_state, self.run, 0)
+        from ..kernels.records import Setpoints
+        self.K.slaves.motor_setpoints(Setpoints(z, z, z, z), 0.0, 1.0, 1.0)
+        self.watch_probe = LostWatch(self.s.sim, self.T)
 
-    def _applied(self, k: int, i: int, st) -> float:
-        """What slave ``i`` applied over the period before tick ``k`` (V or N m), on average.
+    # -- one tick -----------------------------------------------------------------------
+
+    def _applied(self, k: int, a: int) -> float:
+        """What slave ``a`` applied over the period before tick ``k`` (V or N m), on average.
 
         Its STATUS of tick ``k`` says it. Without it (lost, late), the latest STATUS's mean
         shifted by how much the master's own command for the period changed since the
-        period that mean covers: the slave's feedback part is taken as unchanged, its
-        feed-forward as the master sent it. The observer of the disturbance
-        (omms.kernels.laws.observer) reads these; the last period's mean alone would tell
-        it that the command had not changed.
+        period that mean covers: the slave's feedback part taken as unchanged, its
+        feed-forward as the master sent it (the disturbance observer reads these).
         """
+        st = self.status[a]
         if st is None:
             return 0.0
-        j = self.status_tick[i]
-        if j == k:
-            return float(st[1])
-        a, b = self.sent.get(k - 1), self.sent.get(j - 1)
-        if a is None or b is None:
-            return float(st[1])
-        return float(st[1]) + a[i] - b[i]
-
-    def _observe(self, a: int, tick: int, st: tuple) -> None:
-        """A STATUS of slave ``a`` answering SYNC ``tick``."""
+        j = self.status_tick[a]
         i = pr.SLAVES.index(a)
-        self._heard = True
-        if self.status_tick[i] is None or tick > self.status_tick[i]:
-            self.status[a], self.status_tick[i] = st, tick
-        # A slave's STATUS carries BOOT from its power-up until a RESET: from one heard
-        # before, a restart (its encoder count starts again from 0), re-based once; the
-        # RESET that clears the flag goes out with this tick's set-points.
-        restarted = False
-        if st[2] & pr.FLAG_BOOT:
-            restarted = bool(self.tracks[i].known) and not self.boot_seen[i]
-            self.boot_seen[i] = True
-            if restarted:
-                self.events.append((tick * self.T, f"slave {a} restarted: its count re-based"))
-        elif tick == self.status_tick[i]:
-            self.boot_seen[i] = False
-        self.tracks[i].observe(tick, int(st[0]), restarted)
+        if j == k:
+            return float(st[2])
+        now, then = self.sent.get(k - 1), self.sent.get(j - 1)
+        if now is None or then is None:
+            return float(st[2])
+        return float(st[2]) + now[i] - then[i]
 
-    def _collect(self, k: int, t_sync: float, deadline: float) -> None:
-        """The answers to SYNC ``k`` (sent at ``t_sync``) until ``deadline`` (perf_counter
-        s) or all seven in."""
-        fresh = set()
-        self._heard = False
-        board = False
-        while time.perf_counter() < deadline and (len(fresh) < 6 or not board):
-            for name, link in self.links.items():
-                for fr in link.receive():
-                    if fr.type == pr.STATUS and fr.addr in self.status:
-                        try:
-                            st = pr.unpack(pr.STATUS, fr.payload)
-                        except Exception:
-                            link.rejected += 1
-                            continue
-                        tick = full_tick(st[6], k)
-                        if tick != k:
-                            self.late += 1       # the answer to an earlier SYNC: still data
-                        else:
-                            fresh.add(fr.addr)
-                        self._observe(fr.addr, tick, st)
-                    elif fr.type == pr.SENSOR_REPORT and fr.addr == pr.BOARD:
-                        try:
-                            rep = pr.unpack(pr.SENSOR_REPORT, fr.payload)
-                        except Exception:
-                            link.rejected += 1
-                            continue
-                        if rep[0] == k:
-                            self.report = rep
-                            board = True
-                        else:
-                            self.late += 1
-                    elif fr.type == pr.ERROR:
-                        self.events.append((k * self.T, f"{name}: ERROR from {fr.addr:#x}"))
-                    else:
-                        link.rejected += 1
-            if len(fresh) < 6 or not board:
-                pass                  # spin: a wake-up from select(2) costs ~0.3 ms here
-        self.missing["status"] += 6 - len(fresh)
-        t = k * self.T
-        if not board:
+    def tick(self, k: int) -> None:
+        """Tick ``k`` at its time (docs/protocol.md, "A tick"); appends to :attr:`log`."""
+        clock, tm = self.clock, self.timing
+        self._k = k
+        t_start = clock.now()
+        wall_start = time.perf_counter()
+        t_sched = self.t0_ns + k * self.T_ns
+        sensors = "sensors" in self.links
+        self.report = None
+        sync = pr.pack(pr.SYNC, k & 0xFFFFFFFF)
+        for name in self.links:
+            self.links[name].send(pr.BROADCAST, pr.SYNC, sync)
+        plan = {"bus": [self._req(a, pr.POLL, b"", pr.STATUS) for a in pr.SLAVES]}
+        if sensors:
+            plan["sensors"] = [self._req(pr.BOARD, pr.SENSOR_REQUEST,
+                                         pr.pack(pr.SENSOR_REQUEST, 0), pr.SENSOR_REPORT)]
+        self._exchange(plan, t_sched + int(tm.reply_window * self.T_ns))
+        t_replies = clock.now()
+        fresh = sum(self.status_tick[a] == k for a in pr.SLAVES)
+        self.missing["status"] += len(pr.SLAVES) - fresh
+        for a in pr.SLAVES:
+            self.heard[a] += 1
+        rep = self.report
+        if rep is None:
             self.missing["report"] += 1
-            self.report = None
             if self.board_silent == 0:
-                self.events.append((t, "no SENSOR_REPORT: the touch sensor is read as lost"))
+                self.events.append((k * self.T, "no SENSOR_REPORT: the touch sensor is read "
+                                                "as lost"))
             self.board_silent += 1
         elif self.board_silent:
-            self.events.append((t, f"SENSOR_REPORT back after {self.board_silent} ticks"))
+            self.events.append((k * self.T, f"SENSOR_REPORT back after {self.board_silent} "
+                                            "ticks"))
             self.board_silent = 0
-        self.bus_silent = 0 if self._heard else self.bus_silent + 1
-        if self.bus_silent >= LINK_TIMEOUT_TICKS:
-            self.stop_reason = (f"link lost: no STATUS from any slave for {self.bus_silent} "
-                                "ticks (their watchdogs stop the motors)")
-        self._fresh = fresh
-
-    def _law(self, k: int, rd: Readings, means: list, clipped: tuple, sensor_state, law_state,
-             user: bool = True):
-        """The measurement, the kinematics and the law's command at tick ``k``.
-
-        ``rd`` the readings, ``means`` the slaves' mean outputs of the last period (V, N m),
-        ``clipped`` their clip flags. Returns ``(y, kin, cmd, setpoints, sensor_state,
-        law_state, log)``; ``user=False`` leaves a Python law out (the warm-up).
-        """
-        K, T, ctl = self.K, self.T, self.ctl
-        sensed, sensor_state = K.sensing.process(rd, sensor_state, self.sensing, ctl.model)
-        applied = Applied((means[0], means[1], means[2]), (means[3], means[4], means[5]),
-                          clipped)
-        y = Measurement(sensed[0], sensed[1], sensed[2], sensed[3], applied.u, applied.tau,
-                        applied.clipped, _NAN3, _NAN3)
-        ref = K.tick.reference(self.run.ref, k)
-        m = ctl.model
-        kin = K.endeffector.kinematics(y.q_WC, y.dq_WC, y.theta, y.dtheta, ref.q_R, m.L1, m.L2,
-                                       m.L3, ctl.p_P)
-        if self.slot is None:
-            cmd, sp, law_state, log = K.laws.dispatch.control(0, k * T, y, ref, kin, law_state,
-                                                              ctl)
-        elif user:
-            cmd, sp, law_state, log = self.slot.control(k * T, y, ref, kin, law_state, ctl)
-        else:
-            return y, kin, None, None, sensor_state, law_state, None
-        return y, kin, cmd, sp, sensor_state, law_state, log
-
-    def warm(self) -> None:
-        """Run every compiled kernel of a tick once, results discarded: a kernel's first
-        call loads its machine code (tens of ms), which must not happen on the schedule."""
-        z = (0.0, 0.0, 0.0)
-        self._law(0, Readings(z, z, True, 512.0, 512.0, 0.0), [0.0] * 6, (False,) * 6,
-                  self.sensor_state, self.law_state, user=False)
-
-    def tick(self, k: int, start: float) -> None:
-        """Tick ``k`` (its scheduled wall time ``start``); appends to :attr:`log`."""
-        K, T = self.K, self.T
-        t = k * T
-        bus, sen = self.links["bus"], self.links["sensors"]
-        t_sync = time.perf_counter()
-        bus.send(pr.BROADCAST, pr.SYNC, pr.pack(pr.SYNC, k))
-        sen.send(pr.BROADCAST, pr.SYNC, pr.pack(pr.SYNC, k))
-        self._collect(k, t_sync, t_sync + self.reply_timeout)
-        t_replies = time.perf_counter()
-        st = [self.status[a] for a in pr.SLAVES]
-        means = [self._applied(k, i, s_) for i, s_ in enumerate(st)]
-        flags = [int(s_[2]) if s_ is not None else pr.FLAG_NO_SETPOINT for s_ in st]
-        counts = [tr.predict(k) for tr in self.tracks]
-        rep = self.report
+        counts = [self.tracks[a].predict(k) for a in pr.SLAVES]
+        flags = [int(self.status[a][3]) if self.status[a] is not None else pr.FLAG_NO_SETPOINT
+                 for a in pr.SLAVES]
+        means = [self._applied(k, a) for a in pr.SLAVES]
+        clipped = tuple(bool(f & pr.FLAG_CLIPPED) for f in flags)
         rd = Readings((counts[3], counts[4], counts[5]), (counts[0], counts[1], counts[2]),
                       bool(rep is not None and rep[3]), float(rep[1]) if rep else 0.0,
                       float(rep[2]) if rep else 0.0, 0.0)
-        clipped = tuple(bool(f & pr.FLAG_CLIPPED) for f in flags)
-        y, kin, cmd, sp, self.sensor_state, self.law_state, log = self._law(
-            k, rd, means, clipped, self.sensor_state, self.law_state)
-        finite = all(math.isfinite(v) for v in (*cmd.u, *cmd.tau))
-        lost = self._lost(kin)
-        if abs(kin.detJ) <= K.laws.kinematic.DET_J_MIN:
-            self.code, self.stop_reason = Status.SINGULAR, "arm Jacobian singular"
-        elif not finite:
-            self.code, self.stop_reason = Status.BAD_COMMAND, "non-finite control command"
+        applied = Applied((means[0], means[1], means[2]), (means[3], means[4], means[5]),
+                          clipped)
+        y, ref, kin, cmd, sp, self.sensor_state, self.law_state, log, code = self._tick_fn(
+            k, rd, self.sensor_state, applied, self.law_state, self.run, self.slot or 0)
+        lost = [a for a in pr.SLAVES if self.heard[a] >= LINK_TIMEOUT_TICKS]
+        errors = np.array([[kin.e_o[0]], [kin.e_o[1]], [kin.e[0]], [kin.e[1]]])
+        lost_row = (self.watch.feed_rows(errors, np.array([kin.detJ]), k)
+                    if self.s.sim.stop_on_lost else -1)
+        acks = {}
+        if code == Status.SINGULAR:
+            self.code, self.stop_reason = code, "arm Jacobian singular"
+        elif code == Status.BAD_COMMAND:
+            self.code, self.stop_reason = code, "non-finite control command"
         elif lost:
-            # No set-points from here on: the slaves' watchdogs stop the motors.
-            self.stop_reason = f"lost tracking: {lost}"
+            who = ("any slave" if len(lost) == len(pr.SLAVES) else
+                   ", ".join(f"slave {a}" for a in lost))
+            self.stop_reason = (f"link lost: no answer from {who} for {LINK_TIMEOUT_TICKS} "
+                                "ticks (the watchdogs stop the motors)")
+        elif lost_row >= 0:
+            self.stop_reason = f"lost tracking (the measured errors): {self.watch.reason}"
         else:
-            for a, f in zip(pr.SLAVES, flags):
-                if f & (pr.FLAG_WATCHDOG | pr.FLAG_BOOT) and a in self._fresh:
-                    # Back from a watchdog trip, or from a restart: RESET first, for the
-                    # SETPOINT that follows it is taken (a slave in its safe state ignores
-                    # set-points; RESET clears BOOT).
-                    bus.send(a, pr.RESET)
-                    self.resets += 1
-                    why = "a watchdog trip" if f & pr.FLAG_WATCHDOG else "a restart"
-                    self.events.append((t, f"RESET to slave {a} (it reported {why})"))
-            self._setpoints(cmd, sp, y.q_WC[2])
+            acks = self._setpoints(k, cmd, sp, y.q_WC[2], flags, t_sched)
             self.sent[k] = (*cmd.u, *cmd.tau)
             self.sent.pop(k - 20, None)
-        end = time.perf_counter()
-        self.log.append({"k": k, "start": start, "sync": t_sync, "replies": t_replies,
-                         "end": end, "fresh": len(self._fresh), "report": rep is not None,
-                         "kin": kin, "cmd": cmd, "log": log, "means": means,
-                         "clipped": sum(clipped)})
+        self.log.append({"k": k, "sched": t_sched, "start": t_start, "replies": t_replies,
+                         "end": clock.now(), "wall_start": wall_start,
+                         "wall_end": time.perf_counter(), "fresh": fresh,
+                         "report": rep is not None, "kin": kin, "cmd": cmd, "log": log,
+                         "means": means, "flags": flags, "acks": acks})
 
-    def _lost(self, kin) -> str:
-        """Why tracking is lost by the scenario's ``sim.lost_*`` rules applied to the
-        measured errors (the largest of |e1|, |e2|, |e4|, |e5| beyond ``sim.lost_error``
-        for ``sim.lost_time``, or det J of the other sign than at the start), or ""."""
-        sim = self.s.sim
-        if not sim.stop_on_lost:
-            return ""
-        d = kin.detJ
-        if self.detJ_sign == 0.0 and d != 0.0:
-            self.detJ_sign = math.copysign(1.0, d)
-        if self.detJ_sign * d < 0.0:
-            return ("the arm passed through its singularity (measured det J changed sign: "
-                    f"{d:.2e} m^2)")
-        if sim.lost_error <= 0.0:
-            return ""
-        m = max(abs(kin.e_o[0]), abs(kin.e_o[1]), abs(kin.e[0]), abs(kin.e[1]))
-        self.lost_run = self.lost_run + 1 if m > sim.lost_error else 0
-        if self.lost_run > self.lost_need:
-            return (f"measured max(|e1|, |e2|, |e4|, |e5|) above sim.lost_error = "
-                    f"{sim.lost_error:g} m for {self.lost_need * self.T:g} s (now {m:.3g} m)")
-        return ""
-
-    def _setpoints(self, cmd: Command, sp, phi: float) -> None:
-        """The six SETPOINT frames of a tick (docs/protocol.md, "SETPOINT"), ``copies`` times.
-
-        The bus has no acknowledgement (I2C's ACK bit, which would let the master resend):
-        a lost SETPOINT leaves its slave on the last one for a whole period, which costs the
-        tracking more than any other lost frame. So each goes out ``copies`` times, all six
-        then all six again (a burst of noise rarely takes both copies of one); a slave takes
-        whichever arrives.
-        """
-        frames = []
+    def _setpoints(self, k: int, cmd, sp, phi: float, flags: list, t_sched: int) -> dict:
+        """RESET where a slave reported a trip or a restart, then the six SETPOINTs, each
+        acknowledged (docs/protocol.md); ``{addr: ACK result or None}``."""
         if self.slaves_on:
-            m = self.ctl.model
-            B = wheel_matrix(*wheel_directions(phi), m.L)
-            v, a = sp.dq_WC, sp.ddq_WC
-            for i in range(3):
-                rate = (B[3 * i] * v[0] + B[3 * i + 1] * v[1] + B[3 * i + 2] * v[2]) / m.r
-                slope = (B[3 * i] * a[0] + B[3 * i + 1] * a[1] + B[3 * i + 2] * a[2]) / m.r
-                frames.append((pr.WHEELS[i], pr.pack(pr.SETPOINT, cmd.u[i], rate, slope)))
-            for i in range(3):
-                frames.append((pr.JOINTS[i], pr.pack(pr.SETPOINT, cmd.tau[i], sp.dtheta[i],
-                                                     sp.ddtheta[i])))
+            m = self.run.controller.model
+            rate, slope = self.K.slaves.motor_setpoints(sp, phi, m.L, m.r)
         else:
-            for i in range(3):
-                frames.append((pr.WHEELS[i], pr.pack(pr.SETPOINT, cmd.u[i], 0.0, 0.0)))
-            for i in range(3):
-                frames.append((pr.JOINTS[i], pr.pack(pr.SETPOINT, cmd.tau[i], 0.0, 0.0)))
-        bus = self.links["bus"]
-        for _ in range(self.copies):
-            for addr, payload in frames:
-                bus.send(addr, pr.SETPOINT, payload)
+            rate = slope = (0.0,) * 6
+        ff = (*cmd.u, *cmd.tau)
+        reqs = []
+        setpoint = {}
+        for i, a in enumerate(pr.SLAVES):
+            if flags[i] & (pr.FLAG_WATCHDOG | pr.FLAG_BOOT) and self.status_tick[a] == k:
+                # Back from a watchdog trip, or from a restart: RESET first, for the SETPOINT
+                # that follows to be taken (a slave in its safe state ignores set-points;
+                # RESET clears BOOT).
+                reqs.append(self._req(a, pr.RESET, b"", pr.ACK))
+                self.resets += 1
+                why = "a watchdog trip" if flags[i] & pr.FLAG_WATCHDOG else "a restart"
+                self.events.append((k * self.T, f"RESET to slave {a} (it reported {why})"))
+            r = self._req(a, pr.SETPOINT, pr.pack(pr.SETPOINT, ff[i], rate[i], slope[i]),
+                          pr.ACK)
+            setpoint[a] = r
+            reqs.append(r)
+        self._exchange({"bus": reqs}, t_sched + int(self.timing.setpoint_window * self.T_ns))
+        out = {}
+        for a, r in setpoint.items():
+            if r.reply is not None and r.reply.type == pr.ACK:
+                out[a] = pr.unpack(pr.ACK, r.reply.payload)[1]
+            else:
+                out[a] = None
+        return out
 
-    # -- the run ------------------------------------------------------------------
+    # -- the run ------------------------------------------------------------------------
 
     def run_loop(self, progress=None) -> None:
-        """Ticks ``0 .. n`` on the absolute schedule; stops early on a law's stop or Ctrl-C."""
-        period = self.T / self.speed
-        self.spin = calibrate()            # how early a wait stops sleeping (omms.system.clock)
-        t0 = time.perf_counter() + 0.05
-        stalls = self.faults.master_stall if self.faults is not None else ()
-        # No garbage collection on the schedule: a full collection over the tick log costs
-        # milliseconds at random ticks. The young generation is collected in the idle time
-        # after a tick instead (microseconds); reference cycles wait for the end.
-        gc.disable()
+        """Ticks ``0 .. n``, each at its time; a tick whose successor is already due is
+        skipped (counted), never run late in a burst. Ends early on a stop (the law's
+        checks, a loss of tracking, a lost link, a signal)."""
+        clock = self.clock
+        # The ticks' times: on the clock's grid of periods after power-up.
+        self.t0_ns = -(-clock.now() // self.T_ns) * self.T_ns
+        stalls = list(self.faults.master_stall) if self.faults is not None else []
+        k = 0
         try:
-            for k in range(self.n + 1):
-                start = t0 + k * period
-                if start - time.perf_counter() > 0.4 * period:
-                    gc.collect(0)
-                wait_until(start)
+            while k <= self.n:
+                due = self.t0_ns + k * self.T_ns
+                now = clock.now()
+                if now >= due + self.T_ns:
+                    # Late by a whole period or more: the ticks that have passed are skipped.
+                    k_now = min(self.n + 1, (now - self.t0_ns) // self.T_ns)
+                    self.skipped.extend(range(k, k_now))
+                    k = k_now
+                    continue
+                while clock.now() < due:
+                    for name, fr in clock.wait(due):
+                        self._dispatch(name, fr)
+                    self._check_signal()
+                    if self.stop_reason:
+                        break
+                if self.stop_reason:
+                    break
                 for t_stall, d in stalls:
-                    if k * self.T >= t_stall and t_stall not in self.stalled:
-                        self.stalled.add(t_stall)
+                    if k * self.T >= t_stall:
+                        stalls.remove((t_stall, d))
                         self.events.append((k * self.T, f"master stalls for {d:g} s"))
-                        time.sleep(d / self.speed)
-                self.tick(k, start)
+                        for name, fr in clock.stall(int(round(d * 1e9))):
+                            self._dispatch(name, fr)
+                        break
+                if clock.now() >= due + self.T_ns:
+                    continue                  # the stall made it late: skip it
+                self.tick(k)
                 if progress is not None:
                     progress(self, k)
+                self._check_signal()
                 if self.code != Status.RUNNING or self.stop_reason:
                     break
+                k += 1
             else:
                 self.code = Status.COMPLETED
+        except LinkLost as exc:
+            self.stop_reason = f"link lost: {exc}"
         except KeyboardInterrupt:
             self.stop_reason = "interrupted"
-        finally:
-            gc.enable()
-        self.t0 = t0
+
+    def finish(self) -> None:
+        """The end of a run: a broadcast RESET (every motor stops at its next sample; the
+        watchdogs stop any the RESET does not reach), then, to a simulated robot, BYE. A run
+        that completed holds its last tick's set-points over that tick's period first, as
+        omms.simulate applies its last command."""
+        try:
+            if self.code == Status.COMPLETED:
+                end = self.t0_ns + (self.n + 1) * self.T_ns
+                while self.clock.now() < end and not self.stop_signal:
+                    for name, fr in self.clock.wait(end):
+                        self._dispatch(name, fr)
+            self.links["bus"].send(pr.BROADCAST, pr.RESET)
+        except LinkLost:
+            pass
+        self.clock.bye()
 
     def close(self) -> None:
         for link in self.links.values():
             link.port.close()
-

@@ -444,11 +444,12 @@ void omms_slave_rx(omms_slave *s, const uint8_t *bytes, int n, int32_t encoder_c
 
 void omms_slave_rx_timeout(omms_slave *s)
 {
-    if (s->rx_n == 0)
-        return;
-    s->counters.timed_out++;
-    drop(s, 1);                       /* the partial frame's start byte */
-    parse(s);                         /* its other bytes may hold frames, or their starts */
+    /* Each round drops one start byte, so this ends within OMMS_MAX_FRAME rounds. */
+    while (s->rx_n > 0) {
+        s->counters.timed_out++;
+        drop(s, 1);                   /* the partial frame's start byte */
+        parse(s);                     /* its other bytes may hold frames, or another part */
+    }
 }
 
 int omms_slave_partial(const omms_slave *s)

@@ -63,8 +63,8 @@
  * been idle for t_ib (35 bit times; 0.5 ms without a baud rate) while part of a frame is
  * held: the partial frame's start byte is dropped (timed_out) and the bytes after it are
  * searched in the same way (a whole frame among them is handled, a SYNC latching the
- * count of the last omms_slave_rx). Without it, a truncated frame takes the next frames'
- * bytes as its own.
+ * count of the last omms_slave_rx), again for each part found, until nothing is held.
+ * Without it, a truncated frame takes the next frames' bytes as its own.
  *
  * The servo (docs/protocol.md, "The slave"), at each step:
  *
@@ -254,13 +254,15 @@ int omms_slave_init(omms_slave *s, const omms_slave_config *c);
    them. Queues the answers to the requests they complete, at once. */
 void omms_slave_rx(omms_slave *s, const uint8_t *bytes, int n, int32_t encoder_count);
 
-/* The line has been idle for the inter-byte timeout: if part of a frame is held, drop its
-   start byte (counted as timed_out) and search the bytes after it for frames, as after a
-   CRC error (a whole frame among them is handled; a SYNC latches the count given to the
-   last omms_slave_rx). Nothing held: nothing happens. */
+/* The line has been idle for the inter-byte timeout: while part of a frame is held, drop
+   its start byte (counted as timed_out) and search the bytes after it for frames, as after
+   a CRC error (a whole frame among them is handled; a SYNC latches the count given to the
+   last omms_slave_rx); a part found again is dropped the same way (the line is still
+   idle), until nothing is held. Nothing held: nothing happens. */
 void omms_slave_rx_timeout(omms_slave *s);
 
-/* 1 if part of a frame is held (what omms_slave_rx_timeout would drop), else 0. */
+/* 1 if part of a frame is held (what omms_slave_rx_timeout would drop), else 0: the
+   caller's inter-byte timer need only run while this is 1. */
 int omms_slave_partial(const omms_slave *s);
 
 /* One servo period with the encoder's count since power-up; returns the output. Adds

@@ -13,9 +13,9 @@
  * POLL's STATUS carries.
  *
  * The inter-byte timeout (docs/protocol.md, "Receiving"): when the slave holds part of a
- * frame and no byte has come for t_ib, the harness calls omms_slave_rx_timeout (again,
- * at once, while a part is still held: all its bytes are that old), so that a frame cut
- * short does not take the next frames' bytes as its own. t_ib is 35 bit times at --baud
+ * frame and no byte has come for t_ib, the harness calls omms_slave_rx_timeout (which
+ * drops every part held: all its bytes are that old, and hands on the whole frames among
+ * them), so that a frame cut short does not take the next frames' bytes as its own. t_ib is 35 bit times at --baud
  * (17.5 us at 2,000,000 baud), and 0.5 ms without --baud (a pseudo-terminal has no baud
  * rate); the harness waits for it with select()'s timeout, so on a PC it is t_ib plus the
  * scheduler's latency.
@@ -373,7 +373,7 @@ int main(int argc, char **argv)
         now = now_s();
         /* The line idle for t_ib with part of a frame held: drop it (and any part that its
            bytes still hold: they are as old), and handle what frames its bytes hold. */
-        while (omms_slave_partial(&slave) && now - last_byte >= t_ib)
+        if (omms_slave_partial(&slave) && now - last_byte >= t_ib)
             omms_slave_rx_timeout(&slave);
         while (now >= next) {
             omms_slave_step(&slave, count);
