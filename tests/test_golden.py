@@ -1,9 +1,27 @@
-"""Every built-in scenario against its golden time series (tests/golden, written at 043d4f2).
+"""Every built-in scenario against its golden time series (tests/golden, written at 043d4f2;
+``realistic`` and ``experiment_hardware`` rewritten in issue 19, below).
 
 The golden files hold decimated rows of each built-in's run (the whole path on the
 analytic plant, the first 20 s on the MuJoCo twin), its status and its metrics and
 claims. A redesign must reproduce them: every column within 1e-12 of its own scale
 (the largest magnitude it reaches in the stored rows), NaN where they are NaN.
+
+Issue 19 (the control system, part 2) made the slaves' model compute what the slave firmware
+computes, to the bit: each wheel's set-point ramped on its own (its rate and slope as the
+master sends them in SETPOINT) instead of the platform's ramped and mapped onto the wheels at
+each sample, and the period's mean command as the sum of the samples over their number
+instead of a sum of each divided by it. The same mathematics, other roundings; the control
+system's lockstep run then gives ``omms run``'s numbers bit for bit. Every built-in with the
+hierarchy off is unchanged to the bit, ``baseline_pid`` moved by 7e-16 of a column's scale
+(within this test's 1e-12). Two were rewritten: ``experiment_hardware`` moved by up to
+7.9e-10 (e5) over its 20 s and its metrics by up to 4.9e-9 (relative); ``realistic``
+(and ``realistic_ideal_calibration``, whose series is the same) agreed to 1e-12 until 5 s, 1e-10 until
+15 s and 1e-8 until 85 s, and by 125 s an encoder or ADC code had come out the other side of
+its boundary and the runs went apart by a count: its sliding-mode signals differ by up to
+48 % of their scale at a row (eta2), the errors' maxima after the transient by up to 0.7 %
+(e4 0.819 -> 0.813 mm), settling times of the chattering signals by up to 13 %, every claim's
+verdict the same. The loop amplifies a change of the last bit about tenfold every 10-20 s
+(what makes this test a test of bit-identity for it).
 
 They were written before runs were stopped on a loss of tracking (``sim.stop_on_lost``,
 issue 11), so they are run with that check off; tests/test_lost_tracking.py shows that with

@@ -25,7 +25,7 @@ from .kernels import adc, arm, endeffector
 from .kernels.records import (Applied, Command, Controller, Disturbance, DisturbanceMode,
                               Estimator, Friction, Gains, Kind, Limits, LoopState, OmegaDot,
                               Options, PaperState, PhiDotE, Plant, QddRef, Robot, Run, Sensing,
-                              SensorState, Servo, ServoState, Setpoints, SlaveParams,
+                              SensorState, Servo, ServoState, SlaveParams,
                               SlaveState, State, Switching, ThetaDDd)
 from .params import RobotParams
 from .wheels import record as wheel_record
@@ -212,7 +212,7 @@ def initial_loop_state(sensors: SensorState) -> LoopState:
     zero = Command(_ZERO3, _ZERO3)
     law = initial_law_state()
     servo = ServoState(SlaveState(_ZERO3, _ZERO3, _ZERO3, _ZERO3, False), zero,
-                       Setpoints(_ZERO3, _ZERO3, _ZERO3, _ZERO3), 0.0)
+                       (0.0,) * 6, (0.0,) * 6)
     return LoopState(law, sensors, servo, zero, Applied(_ZERO3, _ZERO3, (False,) * 6))
 
 

@@ -15,7 +15,8 @@ stores, in ``tests/golden/NAME.npz``, the rows listed by :func:`golden_rows`
 names, the run's status and its metrics and claims (omms.analysis). ``tests/test_golden.py`` reruns each scenario and
 compares. The files were first written at commit 043d4f2, before the kernel
 redesign of issue 9; regenerating them moves the reference, so a commit that
-does must say by how much and why the numbers moved.
+does must say by how much and why the numbers moved (``realistic`` and
+``experiment_hardware`` were rewritten in issue 19: tests/test_golden.py says why).
 """
 import json
 import os

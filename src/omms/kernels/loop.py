@@ -17,7 +17,7 @@ from . import kernel
 from .linalg3 import row3
 from .plant import rk4
 from .records import Input, LoopState, Status
-from .slaves import substep
+from .slaves import mean_applied, substep
 from .tick import tick
 
 __all__ = ["finite", "advance", "step", "run_chunk"]
@@ -59,7 +59,8 @@ def advance(plant, k: int, x, cmd, st, run):
         if not finite(x_new):
             return x, LoopState(st.law, st.sensors, servo, st.held, applied), Status.DIVERGED
         x = x_new
-    return x, LoopState(st.law, st.sensors, servo, st.held, applied), Status.RUNNING
+    return x, LoopState(st.law, st.sensors, servo, st.held, mean_applied(applied, sv)), \
+        Status.RUNNING
 
 
 @kernel(inline=True)

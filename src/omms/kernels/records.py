@@ -502,8 +502,9 @@ class ServoState(NamedTuple):
     """The slaves' state and what they work from in this period."""
     slaves: SlaveState
     feedforward: Command  # the master's command at the last tick
-    setpoints: Setpoints
-    phi: float            # rad, the master's platform heading at the tick
+    rate: tuple           # rad/s, each slave's rate set-point at the tick (wheels 1-3, then
+    #                       joints 1-3: omms.kernels.slaves.motor_setpoints, the SETPOINTs)
+    slope: tuple          # rad/s^2, its slope
 
 
 class LoopState(NamedTuple):
@@ -512,7 +513,8 @@ class LoopState(NamedTuple):
     sensors: SensorState
     servo: ServoState
     held: Command         # the command waiting one sample (delay)
-    applied: Applied      # what acted over the last period (its mean as it accumulates)
+    applied: Applied      # what acted over the last period (its sum as it accumulates, its
+    #                       mean once the period is over: omms.kernels.slaves.mean_applied)
 
 
 class Run(NamedTuple):

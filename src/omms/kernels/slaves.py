@@ -27,7 +27,7 @@ from .plant import dtheta, dq_WC
 from .platform import wheel_directions, wheel_matrix, wheel_speeds
 from .records import Applied, Command, ServoState, SlaveState
 
-__all__ = ["rates", "motor_setpoints", "servo", "begin", "substep"]
+__all__ = ["rates", "motor_setpoints", "servo", "begin", "substep", "mean_applied"]
 
 
 @kernel
@@ -87,27 +87,24 @@ def motor_setpoints(sp, phi: float, L: float, r: float):
 def servo(j: int, x, ss, sv):
     """The six slaves' commands (V, N m) at slave sample ``j`` of the period, and their state.
 
-    ``ss`` the ServoState (feed-forward and set-points of the last tick), ``sv`` the
-    run's Servo. Before the limits.
+    ``ss`` the ServoState (feed-forward and per-motor set-points of the last tick), ``sv``
+    the run's Servo. Before the limits. Each slave's rate set-point at the sample is
+    ``rate + slope * s`` (``s = j dt`` with the ramp, else 0), and its PI term on the rate
+    error ``e`` is ``gain (kp e + ki I)`` for a joint (``gain`` its nominal inertia) and
+    ``kp e + ki I`` added to the feed-forward for a wheel, evaluated in this order: the C
+    slave's arithmetic (docs/protocol.md, "The slave"), so that the control system's
+    lockstep run gives these numbers to the bit.
     """
     jr, wr, sl = rates(x, ss.slaves, sv)
     p = sv.slaves
-    tau = j * sv.dt if p.ramp else 0.0
-    sp = ss.setpoints
-    v = (sp.dq_WC[0] + sp.ddq_WC[0] * tau, sp.dq_WC[1] + sp.ddq_WC[1] * tau,
-         sp.dq_WC[2] + sp.ddq_WC[2] * tau)
-    S, C = wheel_directions(ss.phi)
-    B = wheel_matrix(S, C, sv.L)
+    s = j * sv.dt if p.ramp else 0.0
+    rt, sp = ss.rate, ss.slope
     ff = ss.feedforward
     dt = sv.dt
     Ij, Iw = sl.I_joint, sl.I_wheel
-    ej = (sp.dtheta[0] + sp.ddtheta[0] * tau - jr[0], sp.dtheta[1] + sp.ddtheta[1] * tau - jr[1],
-          sp.dtheta[2] + sp.ddtheta[2] * tau - jr[2])
+    ej = (rt[3] + sp[3] * s - jr[0], rt[4] + sp[4] * s - jr[1], rt[5] + sp[5] * s - jr[2])
     Ij = (Ij[0] + ej[0] * dt, Ij[1] + ej[1] * dt, Ij[2] + ej[2] * dt)
-    zd = ((B[0] * v[0] + B[1] * v[1] + B[2] * v[2]) / sv.r,
-          (B[3] * v[0] + B[4] * v[1] + B[5] * v[2]) / sv.r,
-          (B[6] * v[0] + B[7] * v[1] + B[8] * v[2]) / sv.r)
-    ew = (zd[0] - wr[0], zd[1] - wr[1], zd[2] - wr[2])
+    ew = (rt[0] + sp[0] * s - wr[0], rt[1] + sp[1] * s - wr[1], rt[2] + sp[2] * s - wr[2])
     Iw = (Iw[0] + ew[0] * dt, Iw[1] + ew[1] * dt, Iw[2] + ew[2] * dt)
     J, kp, ki = p.J, p.joint_kp, p.joint_ki
     wkp, wki = p.wheel_kp, p.wheel_ki
@@ -118,7 +115,7 @@ def servo(j: int, x, ss, sv):
            ff.u[2] + wkp[2] * ew[2] + wki[2] * Iw[2])
     return Command(u_c, tau_c), ServoState(SlaveState(Ij, Iw, sl.joint_prev, sl.wheel_prev,
                                                       sl.started), ss.feedforward,
-                                           ss.setpoints, ss.phi)
+                                           ss.rate, ss.slope)
 
 
 @kernel
@@ -126,23 +123,28 @@ def begin(x, cmd, setpoints, phi: float, ss, sv):
     """At the master's tick: the slaves take the new command and set-points and run sample 0.
 
     ``cmd`` is the master's command (the feed-forward), ``phi`` its estimate of the
-    platform heading (rad). Returns the slaves' command and their new ServoState.
+    platform heading (rad), from which each wheel's set-point is computed
+    (:func:`motor_setpoints`, as the master does for its SETPOINTs). Returns the slaves'
+    command and their new ServoState.
     """
-    return servo(0, x, ServoState(ss.slaves, cmd, setpoints, phi), sv)
+    rate, slope = motor_setpoints(setpoints, phi, sv.L, sv.r)
+    return servo(0, x, ServoState(ss.slaves, cmd, rate, slope), sv)
 
 
 @kernel
 def substep(j: int, x, cmd0, ss, applied, sv):
-    """The command over slave period ``j`` of a master period, and the mean that acted.
+    """The command over slave period ``j`` of a master period, and the sum that acted.
 
     For ``j = 0`` it is ``cmd0``, the command of the tick (after the limits); later
-    the slaves' (:func:`servo`, then the limits). ``applied`` accumulates the mean of
-    the period's commands and the clip flags (omms.kernels.records.Applied). Without
-    slaves the period is one sample of ``cmd0``.
+    the slaves' (:func:`servo`, then the limits). ``applied`` accumulates the sum of the
+    period's commands, restarted at ``j = 0``, and the clip flags
+    (omms.kernels.records.Applied); :func:`mean_applied` divides it by the number of
+    samples at the period's end, as a slave's STATUS reports its mean output (the sum of
+    its outputs since the last SYNC over their number). Without slaves the period is one
+    sample of ``cmd0``.
     """
     if not sv.slaves.on:
         return cmd0, ss, applied
-    ns = sv.slaves.steps
     clipped = applied.clipped
     if j == 0:
         cj = cmd0
@@ -154,6 +156,18 @@ def substep(j: int, x, cmd0, ss, applied, sv):
         clipped = (clipped[0] or flags[0], clipped[1] or flags[1], clipped[2] or flags[2],
                    clipped[3] or flags[3], clipped[4] or flags[4], clipped[5] or flags[5])
         u0, t0 = applied.u, applied.tau
-    u = (u0[0] + cj.u[0] / ns, u0[1] + cj.u[1] / ns, u0[2] + cj.u[2] / ns)
-    tau = (t0[0] + cj.tau[0] / ns, t0[1] + cj.tau[1] / ns, t0[2] + cj.tau[2] / ns)
+    u = (u0[0] + cj.u[0], u0[1] + cj.u[1], u0[2] + cj.u[2])
+    tau = (t0[0] + cj.tau[0], t0[1] + cj.tau[1], t0[2] + cj.tau[2])
     return cj, ss, Applied(u, tau, clipped)
+
+
+@kernel
+def mean_applied(applied, sv):
+    """The Applied of a period from the sum :func:`substep` accumulated: the mean command
+    over the period's ``sv.slaves.steps`` samples (unchanged without slaves)."""
+    if not sv.slaves.on:
+        return applied
+    ns = float(sv.slaves.steps)
+    u, tau = applied.u, applied.tau
+    return Applied((u[0] / ns, u[1] / ns, u[2] / ns), (tau[0] / ns, tau[1] / ns, tau[2] / ns),
+                   applied.clipped)

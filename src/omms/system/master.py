@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import engine, laws as laws_mod, pack
+from .. import engine, laws as laws_mod, pack, plants
 from ..kernels.records import Applied, Estimator, Readings, SensorState, Status
 from ..sensors import calibration
 from ..simulation import LostWatch
@@ -119,7 +119,10 @@ class Master:
         self.n = int(round(duration / self.T))
         self.faults = faults
         self.K = engine.get(scenario.engine)
-        run, _x0, st = pack.run_records(scenario, self.n + 1)
+        # The friction formula as the plant has it (the twin's friction is its contacts'):
+        # the master never reads it, the run folder's fd columns do (omms.system.realtime).
+        friction = plants.backend(scenario.plant).friction_formula
+        run, _x0, st = pack.run_records(scenario, self.n + 1, friction=friction)
         self.run = run
         self.law_state = st.law
         self.sensor_state = st.sensors

@@ -112,6 +112,22 @@ def budget(baud: float, T: float, timing: Timing = Timing()) -> dict:
                                             and line + turn <= timing.setpoint_window * T)}
 
 
+#: The baud rates of docs/protocol.md's "Budget" table.
+BUDGET_BAUDS = (115_200, 1_000_000, 2_000_000)
+
+
+def budget_table(T: float = 0.01) -> str:
+    """docs/protocol.md's "Budget" table (markdown), from :func:`budget`: the document
+    quotes it (tests/test_protocol.py checks that it does, to the character)."""
+    lines = ["| bus baud | bytes of a tick on the line | with the 12 turnarounds (50 us + 2 "
+             "characters each) | polling ends | fits a 10 ms tick |", "|---|---|---|---|---|"]
+    for baud in BUDGET_BAUDS:
+        b = budget(baud, T)
+        lines.append(f"| {baud:,} | {b['line_s'] * 1e3:.3g} ms | {b['tick_s'] * 1e3:.3g} ms | "
+                     f"{b['polls_s'] * 1e3:.3g} ms | {'yes' if b['fits'] else 'no'} |")
+    return "\n".join(lines) + "\n"
+
+
 def _validate(clock, wire, baud, speed, robot, bus, sensors) -> None:
     if clock not in CLOCKS:
         raise ConfigError("--clock", f"must be one of {', '.join(CLOCKS)} (got {clock!r})")

@@ -136,7 +136,8 @@ class TwinPlant:
             if not self.hold(cj, t, j * stride, stride, dist):
                 return x, LoopState(st.law, st.sensors, servo, st.held, applied), \
                     Status.DIVERGED
-        st = LoopState(st.law, st.sensors, servo, st.held, applied)
+        st = LoopState(st.law, st.sensors, servo, st.held,
+                       self._K.slaves.mean_applied(applied, sv))
         if not self.finite():
             return x, st, Status.DIVERGED
         return self.state(), st, Status.RUNNING
