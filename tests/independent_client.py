@@ -735,8 +735,8 @@ class SensorBoard:
             self._error(E_LENGTH, frame.type)
             return
         if frame.type == SYNC:
-            # (doc open: a SYNC addressed to one device rather than broadcast; assumed
-            # latched and not answered, SYNC's answer being "none")
+            # "SYNC is never answered, broadcast or not (one addressed to a device latches
+            # that device alone)"
             self._latch(frame)
         elif frame.type == HELLO:
             (version,) = frame.fields()
@@ -795,6 +795,13 @@ class SensorBoard:
     @property
     def alive(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
+
+
+def count_delta(newer: int, older: int) -> int:
+    """"Counters and their wrap": the difference of two counts modulo 2^32, as a signed
+    32-bit number."""
+    d = (newer - older) & 0xFFFFFFFF
+    return d - (1 << 32) if d >= 1 << 31 else d
 
 
 def finite(*values: float) -> bool:

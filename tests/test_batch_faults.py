@@ -160,9 +160,11 @@ def test_worker_killed_at_a_random_point(reference, tmp_path):
     rng = random.Random(7)
     p = _start(tmp_path)
     _wait_for(lambda: _children(p.pid) or p.poll() is not None)
-    k = rng.randint(0, N - 3)                  # runs are left in flight
-    _wait_for(lambda: _count_rows(tmp_path) >= k)
+    # A random moment, then the first at which a worker runs. (A wait for a number of rows
+    # first cannot work on a quiet host: the whole batch takes ~0.1 s there, and its rows
+    # reach the table together at its end.)
     time.sleep(rng.uniform(0.0, 0.05))
+    _wait_for(lambda: _children(p.pid) or p.poll() is not None, poll=0.0005)
     kids = sorted(_children(p.pid))
     assert kids and _count_rows(tmp_path) < N
     os.kill(rng.choice(kids), signal.SIGKILL)

@@ -424,13 +424,10 @@ def _realtime_progress(stream):
 def _cmd_realtime(args) -> int:
     from . import scenario as sc
     from .system.master import Timing
-    from .system.realtime import ROBOTS, check, exit_code, run_realtime
+    from .system.realtime import exit_code, preflight, run_realtime
 
     _check_duration(args.duration)
     scen = sc.load(args.scenario, list(args.set or []))
-    # The run's scenario.toml holds the robot's plant: the folder's identity is that one.
-    ran = dataclasses.replace(scen, plant=ROBOTS.get(args.robot, scen.plant))
-    check(ran)                   # one line, before any folder is made or anything printed
     for name, v, lo, hi in (("--reply-timeout", args.reply_timeout, 0.01, 1000.0),
                             ("--reply-window", args.reply_window, 0.05, 0.9)):
         if not lo <= v <= hi:
@@ -440,6 +437,10 @@ def _cmd_realtime(args) -> int:
     timing = Timing(reply_margin=args.reply_timeout * 1e-3, retries=args.retries,
                     reply_window=args.reply_window)
     clock = args.clock or ("wall" if args.bus else "lockstep")
+    # One line, before any folder is made or anything printed. The run's scenario.toml
+    # holds the robot's plant: the folder's identity is that one.
+    ran, _f, _b = preflight(scen, clock, args.wire, args.baud, args.speed, args.robot,
+                            args.bus, args.sensors, args.faults or "", timing)
     out = outdir.prepare(args.out, scen.name, "run", [ran], force=args.force,
                          source=_source_dir(args.scenario), suffix="_realtime", log=_say)
     _note_compile([scen])
@@ -470,7 +471,8 @@ def _cmd_realtime(args) -> int:
     if ag is not None:
         bad = [r["signal"] for r in ag["section_5_2"] if not r["holds"]]
         print("omms: against the offline run: "
-              + (f"every column within {ag['equal']['worst']:.2g} (relative)" + "; "
+              + (("every column identical to the bit" if ag["equal"]["worst"] == 0 else
+                  f"every column within {ag['equal']['worst']:.2g} of its scale") + "; "
                  if ag.get("equal") else "")
               + "Section 5.2 bounds "
               + ("hold" if not bad else "broken for " + ", ".join(bad))

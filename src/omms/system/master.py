@@ -135,6 +135,8 @@ class Master:
         self.tracks = {a: EncoderTrack() for a in pr.SLAVES}
         self.boot_seen = {a: False for a in pr.SLAVES}
         self.heard = {a: 0 for a in pr.SLAVES}            # ticks since a valid frame
+        self.not_asked = {a: 0 for a in pr.SLAVES}        # polls the window left out
+        self.answered = {a: 0 for a in pr.SLAVES}         # ticks with a fresh STATUS
         self.report = None
         self.devices = {}                                 # addr -> {"version", "config"}
         self.log = []                                     # per tick: what it saw and did
@@ -190,10 +192,10 @@ class Master:
         k = self._k
         # The tick field is the SYNC's 32-bit tick: the most recent tick <= k with it.
         tick = k - ((k - tick) & 0xFFFFFFFF)
+        if tick != k:
+            self.stale += 1                 # the slave missed this tick's SYNC (or is late)
         if self.status_tick[a] is not None and tick <= self.status_tick[a]:
             return                          # a snapshot already seen (a repeated POLL)
-        if tick != k:
-            self.stale += 1
         self.status[a], self.status_tick[a] = st, tick
         restarted = False
         if st[3] & pr.FLAG_BOOT:
@@ -237,6 +239,7 @@ class Master:
                     req.seq = link.send(req.addr, req.mtype, req.payload)
                     req.tries, req.sent = 1, now
                     active[name] = req
+            idle = False
             for name, req in list(active.items()):
                 if now >= req.sent + req.timeout:
                     if req.tries <= retries:
@@ -246,10 +249,11 @@ class Master:
                     else:
                         del active[name]
                         self._given_up(req)
-                        if name in queues:
-                            continue
+                        idle |= name in queues   # its next request goes out at once
             if not active and not queues:
                 break
+            if idle:
+                continue
             wake = min([r.sent + r.timeout for r in active.values()] + [deadline_ns])
             for name, fr in clock.wait(wake):
                 self._dispatch(name, fr)
@@ -432,13 +436,22 @@ class Master:
         sync = pr.pack(pr.SYNC, k & 0xFFFFFFFF)
         for name in self.links:
             self.links[name].send(pr.BROADCAST, pr.SYNC, sync)
-        plan = {"bus": [self._req(a, pr.POLL, b"", pr.STATUS) for a in pr.SLAVES]}
+        # Each tick starts with the next slave: where the window cannot hold six polls (a
+        # link with a long round trip), every slave is still asked every few ticks.
+        order = pr.SLAVES[k % 6:] + pr.SLAVES[:k % 6]
+        polls = [self._req(a, pr.POLL, b"", pr.STATUS) for a in order]
+        plan = {"bus": polls}
         if sensors:
             plan["sensors"] = [self._req(pr.BOARD, pr.SENSOR_REQUEST,
                                          pr.pack(pr.SENSOR_REQUEST, 0), pr.SENSOR_REPORT)]
         self._exchange(plan, t_sched + int(tm.reply_window * self.T_ns))
         t_replies = clock.now()
+        for r in polls:
+            if r.tries == 0:
+                self.not_asked[r.addr] += 1
         fresh = sum(self.status_tick[a] == k for a in pr.SLAVES)
+        for a in pr.SLAVES:
+            self.answered[a] += self.status_tick[a] == k
         self.missing["status"] += len(pr.SLAVES) - fresh
         for a in pr.SLAVES:
             self.heard[a] += 1
@@ -477,8 +490,11 @@ class Master:
         elif lost:
             who = ("any slave" if len(lost) == len(pr.SLAVES) else
                    ", ".join(f"slave {a}" for a in lost))
+            why = ("the watchdogs stop the motors" if not any(self.not_asked[a] for a in lost)
+                   else "the reply window ended before some polls: the link's round trip "
+                        "is too long for six in it (docs/protocol.md, 'Budget')")
             self.stop_reason = (f"link lost: no answer from {who} for {LINK_TIMEOUT_TICKS} "
-                                "ticks (the watchdogs stop the motors)")
+                                f"ticks ({why})")
         elif lost_row >= 0:
             self.stop_reason = f"lost tracking (the measured errors): {self.watch.reason}"
         else:
@@ -502,7 +518,8 @@ class Master:
         ff = (*cmd.u, *cmd.tau)
         reqs = []
         setpoint = {}
-        for i, a in enumerate(pr.SLAVES):
+        for a in pr.SLAVES[k % 6:] + pr.SLAVES[:k % 6]:       # as the polls: none starved
+            i = pr.SLAVES.index(a)
             if flags[i] & (pr.FLAG_WATCHDOG | pr.FLAG_BOOT) and self.status_tick[a] == k:
                 # Back from a watchdog trip, or from a restart: RESET first, for the SETPOINT
                 # that follows to be taken (a slave in its safe state ignores set-points;

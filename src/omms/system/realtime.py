@@ -51,7 +51,8 @@ from .link import BUS_BAUD, Link, LinkLost, SerialPort, open_pty
 from .master import Master, MasterError, Timing
 from .wire import BYTES, IDEAL, byte_ns
 
-__all__ = ["ROBOTS", "CLOCKS", "WIRES", "check", "budget", "run_realtime", "merge",
+__all__ = ["ROBOTS", "CLOCKS", "WIRES", "check", "preflight", "budget", "budget_table",
+           "run_realtime", "merge",
            "timing_json", "exit_code"]
 
 #: ``--robot``: the plant the robot process runs.
@@ -146,6 +147,30 @@ def _validate(clock, wire, baud, speed, robot, bus, sensors) -> None:
                           "with --bus")
 
 
+def preflight(scenario, clock: str = "lockstep", wire: str = IDEAL, baud=None,
+              speed: float = 1.0, robot: str = "sim", bus=None, sensors=None, faults: str = "",
+              timing: Timing = Timing()):
+    """Everything :func:`run_realtime` refuses, checked before anything is made: one
+    ConfigError line. Returns ``(scenario on the robot's plant, FaultSpec, the line's baud
+    or None)``."""
+    _validate(clock, wire, baud, speed, robot, bus, sensors)
+    scenario = dataclasses.replace(scenario, plant=ROBOTS[robot])
+    check(scenario)
+    fspec = parse_faults(faults)
+    if bus is not None and not fspec.clean:
+        raise ConfigError("--faults", "faults are injected by the simulated robot: none with "
+                          "--bus")
+    line_baud = (baud or BUS_BAUD) if (wire == BYTES or bus is not None) else None
+    if line_baud is not None:
+        b = budget(line_baud, scenario.sim.dt_control, timing)
+        if not b["fits"]:
+            raise ConfigError("--baud", f"{line_baud:,.0f} baud takes {b['tick_s'] * 1e3:.1f} "
+                              f"ms for a tick's {b['bytes']} bytes and answers on the bus: "
+                              f"more than the {scenario.sim.dt_control * 1e3:g} ms period "
+                              f"allows (docs/protocol.md, 'Budget'; use {BUS_BAUD:,} baud)")
+    return scenario, fspec, line_baud
+
+
 def exit_code(status: str) -> int:
     """The exit code of a run's status: 0 completed, 128 + the signal's number for a run
     stopped by a signal (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP), 1 otherwise."""
@@ -194,21 +219,8 @@ def run_realtime(scenario, out: str, duration: float | None = None, speed: float
     realtime : bool
         With the wall clock, ask for SCHED_FIFO and locked memory.
     """
-    _validate(clock, wire, baud, speed, robot, bus, sensors)
-    scenario = dataclasses.replace(scenario, plant=ROBOTS[robot])
-    check(scenario)
-    fspec = parse_faults(faults)
-    if bus is not None and not fspec.clean:
-        raise ConfigError("--faults", "faults are injected by the simulated robot: none with "
-                          "--bus")
-    line_baud = (baud or BUS_BAUD) if (wire == BYTES or bus is not None) else None
-    if line_baud is not None:
-        b = budget(line_baud, scenario.sim.dt_control, timing)
-        if not b["fits"]:
-            raise ConfigError("--baud", f"{line_baud:,.0f} baud takes {b['tick_s'] * 1e3:.1f} "
-                              f"ms for a tick's {b['bytes']} bytes and answers on the bus: "
-                              f"more than the {scenario.sim.dt_control * 1e3:g} ms period "
-                              f"allows (docs/protocol.md, 'Budget'; use {BUS_BAUD:,} baud)")
+    scenario, fspec, line_baud = preflight(scenario, clock, wire, baud, speed, robot, bus,
+                                           sensors, faults, timing)
     if law is None and scenario.controller.law:
         from .. import laws
         law = laws.load(scenario.controller.law)
@@ -299,11 +311,11 @@ def run_realtime(scenario, out: str, duration: float | None = None, speed: float
             master.close()
     wall = time.perf_counter() - wall0
     rlog = _robot_log(log_path) if bus is None else None
-    result = merge(scenario, master, rlog)
+    result = merge(scenario, master, rlog, robot=bus is None)
     result = dataclasses.replace(result, wall_time=wall)
     tm = timing_json(master, rlog, speed, fspec, clock, wire, line_baud, rt)
     from ..report import json_text, write_result         # strict JSON: null if undefined
-    if rlog is None:
+    if rlog is None or result.t.size == 0:
         summary = _master_only(result, out, master)
     else:
         summary = write_result(result, out, figures=figures)
@@ -331,12 +343,14 @@ def _robot_log(path: str) -> dict | None:
         return None
 
 
-def _status(scenario, master: Master, rlog: dict | None, n_rows: int, last_t: float) -> str:
-    """The run's status: the first cause (module docstring)."""
+def _status(scenario, master: Master, rlog: dict | None, n_rows: int, last_t: float,
+            robot: bool = True) -> str:
+    """The run's status: the first cause (module docstring). ``robot``: a robot process
+    was to write its log (not so against real devices)."""
     T = scenario.sim.dt_control
     c = rlog["counters"] if rlog is not None else {}
     notes = []
-    if rlog is None and master.stop_reason != "interrupted":
+    if robot and rlog is None and master.stop_reason != "interrupted":
         notes.append("the robot process wrote no log (it was killed): the true errors are "
                      "unknown")
     lag = c.get("lag_max_s", 0.0)
@@ -368,9 +382,10 @@ def _status(scenario, master: Master, rlog: dict | None, n_rows: int, last_t: fl
     return head
 
 
-def merge(scenario, master: Master, rlog: dict | None) -> SimulationResult:
+def merge(scenario, master: Master, rlog: dict | None, robot: bool = True) -> SimulationResult:
     """The run's SimulationResult from the master's log and the robot's (module docstring);
-    without the robot's log, its true columns are NaN (the master's own log)."""
+    without the robot's log, its true columns are NaN (the master's own log). ``robot``:
+    whether a robot process ran (not against real devices)."""
     K = engine.get(scenario.engine)
     run = master.run
     T = scenario.sim.dt_control
@@ -412,7 +427,7 @@ def merge(scenario, master: Master, rlog: dict | None) -> SimulationResult:
         K.tick.write_row(out, k, t, x, ref, kin, cmd, nsat, fd, taud, log, rb, run.p_P, False)
     data = out[:, :n].T
     last_t = (n - 1) * T if n else 0.0
-    return SimulationResult(scenario, data, _status(scenario, master, rlog, n, last_t))
+    return SimulationResult(scenario, data, _status(scenario, master, rlog, n, last_t, robot))
 
 
 def _nan_kinematics(K):
@@ -476,6 +491,8 @@ def timing_json(master: Master, rlog: dict | None, speed: float, faults, clock: 
         "polling_s": _stats(replies - start),
         "tick_s": _stats(end - start),
         "missing_replies": dict(master.missing),
+        "status_per_slave": {str(a): n for a, n in master.answered.items()},
+        "not_polled": {str(a): n for a, n in master.not_asked.items()},
         "stale_status": master.stale, "late_replies": master.late,
         "unanswered": dict(master.unanswered), "device_errors": master.errors,
         "links": links,
@@ -516,8 +533,9 @@ def _master_only(result: SimulationResult, out: str, master: Master) -> dict:
                       "unit": unit}
     summary = {"scenario": result.scenario.name, "status": result.status,
                "steps": int(result.t.size),
-               "true_errors": "unknown: no robot model here, the run folder is the master's own "
-                              "log (the measured errors, commands, links and timing)",
+               "true_errors": "unknown: no robot's log (real devices, or a robot process that "
+                              "was killed): the run folder is the master's own log (the "
+                              "measured errors, commands, links and timing)",
                "measured": meas, "wall_time_s": result.wall_time}
     with open(os.path.join(out, "summary.json"), "w") as fh:
         fh.write(json_text(summary))

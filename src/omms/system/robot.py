@@ -58,7 +58,7 @@ from .firmware import CSlave, slave_config
 from .link import FdPort, inter_byte_ns
 from .wire import IDEAL, Wire, byte_ns
 
-__all__ = ["Board", "Robot", "main", "COAST_S", "samples_per_tick"]
+__all__ = ["Board", "Robot", "main", "COAST_S", "samples_per_tick", "slave_configs"]
 
 #: Simulated time the robot runs on after the master's BYE (s): the slaves' watchdogs (50 ms)
 #: and the broadcast RESET have stopped every motor by then.
@@ -220,11 +220,7 @@ class Robot:
         self.nsub = max(1, run.substeps // sv.slaves.steps) if sv.slaves.on else 1
         self.h = sv.dt / self.nsub if sv.slaves.on else run.T / run.substeps
         self.stride = (self.twin._stride if self.twin is not None else 0)
-        cfgs = [slave_config(sv, i, watchdog=float(cfg.get("watchdog", 0.05)))
-                for i in range(6)]
-        for c in cfgs:
-            c["dt"] = self.dt
-        self.slaves = [CSlave(**c) for c in cfgs]
+        self.slaves = [CSlave(**c) for c in slave_configs(sv, self.dt, self.T)]
         self.count_base = [0] * 6      # a slave's encoder counter restarts with it
         self.before_restart = []       # the counters of slaves that restarted
         self.trips_seen = [0] * 6
@@ -604,6 +600,22 @@ class Robot:
                  syncs=np.array(self.syncs, dtype=float).reshape(-1, 3),
                  trips=np.array(self.trips, dtype=float).reshape(-1, 2),
                  counters=json.dumps(counters))
+
+
+def slave_configs(servo, dt: float, T: float) -> list[dict]:
+    """The six slaves' configurations (omms.system.firmware.CSlave keywords).
+
+    ``servo`` is the run's Servo record (omms.pack.servo_record), ``dt`` the slaves' period
+    (s) and ``T`` the master's. Without the hierarchy the slaves pass the master's command
+    through (``kp = ki = 0``: the paper's single-rate loop, the command held over the
+    period). The watchdog is five master periods (docs/protocol.md).
+    """
+    p = servo.slaves
+    if not p.on:
+        z = (0.0, 0.0, 0.0)
+        p = p._replace(joint_kp=z, joint_ki=z, wheel_kp=z, wheel_ki=z, ramp=False)
+    sv = servo._replace(dt=dt, slaves=p)
+    return [slave_config(sv, ch, watchdog=5 * T) for ch in range(6)]
 
 
 def _die_with_parent(parent: int) -> None:

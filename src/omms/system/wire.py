@@ -18,7 +18,8 @@ The faults (omms.system.faults) act on each frame on the line, drawn from the ru
 generator in the order the frames are sent: ``loss`` (the frame reaches nobody), ``corrupt``
 (each bit flips), ``truncate`` (the frame loses its tail from a uniformly drawn byte on:
 a sender reset in the middle of it), ``garbage`` (a burst of 1-16 random bytes on the line
-just before the frame), ``latency`` and ``jitter`` (added to the arrival), ``cut_at``
+just before the frame), ``latency`` and ``jitter`` (added to the arrival; a sender's
+frames keep their order), ``cut_at``
 (nothing passes once the plant's clock has reached it).
 """
 from __future__ import annotations
@@ -64,6 +65,7 @@ class Wire:
         self._queue = []             # (arrival ns, order, sender, bytearray, key)
         self._order = 0
         self._busy = {}              # sender -> ns at which its last frame ends on the line
+        self._last = {}              # sender -> ns at which its last frame arrives
         self._on_line = []           # [start, end, sender, key] of frames not yet over
         self._frames = {}            # key -> [bytearray, collided]
         self.counts = {d: {"carried": 0, "lost": 0, "cut": 0, "corrupted": 0, "truncated": 0,
@@ -116,7 +118,10 @@ class Wire:
                     self._collide(other[3])
                     self._collide(key)
             self._on_line.append([start, end, sender, key])
-        arrival = end + int(round(delay * 1e9))
+        # A line keeps the order of a sender's bytes: jitter delays a frame, never lets the
+        # next one overtake it.
+        arrival = max(end + int(round(delay * 1e9)), self._last.get(sender, 0))
+        self._last[sender] = arrival
         heapq.heappush(self._queue, (arrival, key, sender))
         c["carried"] += 1
 
