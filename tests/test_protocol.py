@@ -306,3 +306,23 @@ def test_two_senders_at_once_collide_and_both_arrive_as_garbage():
     frames = [fr for _t, _s, d in got for fr in p.feed(d)]
     assert [f.raw for f in frames] == [a]          # only the third came through
     assert [s for _t, s, _d in got] == [1, 2, 3]
+
+
+def test_a_port_whose_other_end_closes_is_link_lost():
+    """A pseudo-terminal whose other side is closed reads as nothing, or EIO: the master's
+    port tells that from a quiet line (poll's hang-up) and raises LinkLost, which the
+    master ends its run on ("link lost: the bus link's port failed (...)")."""
+    import os
+    from omms.system.link import LinkLost, SerialPort, open_pty
+    fd, path = open_pty()
+    port = SerialPort(path, 2_000_000, "bus")
+    try:
+        assert port.read() == b""              # quiet, and still there
+        os.write(fd, b"\x7e\x01")
+        assert port.read() == b"\x7e\x01"
+        os.close(fd)
+        with pytest.raises(LinkLost) as e:
+            port.read()
+        assert "the bus link's port failed" in str(e.value)
+    finally:
+        port.close()

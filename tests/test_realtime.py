@@ -506,7 +506,11 @@ def test_the_master_alone_against_firmware_processes_on_a_bus(tmp_path):
         assert tm["devices"]["0x04"]["firmware"] == "2.0.0"
         assert tm["devices"]["0x04"]["config"]["kind"] == 1.0
         data = series(out)
-        assert np.isfinite(data["e1_meas"][:10]).all() and np.all(np.isnan(data["e1"]))
+        # A row for every tick: the ticks the master ran hold its measured errors, those it
+        # skipped (late, on a busy host) are NaN; the true errors are unknown throughout.
+        assert data.size == tm["ticks"] + tm["skipped_ticks"]
+        assert np.isfinite(data["e1_meas"]).sum() == tm["ticks"]
+        assert np.all(np.isnan(data["e1"]))
         if summary["status"] == "completed":
             assert p.returncode == 0
         # Now one slave's process killed mid-run: the master calls it lost, stops.

@@ -24,7 +24,8 @@ import time
 from . import protocol as pr
 from .link import LinkLost
 
-__all__ = ["WallClock", "LockstepClock", "realtime_setup", "SIMULATOR_SILENCE_S"]
+__all__ = ["WallClock", "LockstepClock", "realtime_setup", "realtime_end",
+           "SIMULATOR_SILENCE_S"]
 
 #: How long (wall s) a lockstep master waits for the simulator's answer before it calls the
 #: link lost (the simulator died without closing its end, or hangs).
@@ -208,3 +209,16 @@ def realtime_setup(priority: int = 50) -> dict:
     except OSError as exc:
         out["mlockall"] = f"refused: {exc}"
     return out
+
+
+def realtime_end() -> None:
+    """Back to an ordinary process (after the loop: what follows, the merge and the offline
+    run, must not run at real-time priority)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (OSError, AttributeError):
+        pass
+    try:
+        ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").munlockall()
+    except OSError:
+        pass

@@ -48,6 +48,22 @@ def _why(exc: OSError) -> str:
     return f"{code}: {exc.strerror}" if code else str(exc)
 
 
+def _drain(fd: int) -> tuple[bytes, OSError | None]:
+    """Every byte a non-blocking descriptor holds now, and the error that ended the read
+    (None: it had no more)."""
+    chunks = []
+    while True:
+        try:
+            b = os.read(fd, 65536)
+        except (BlockingIOError, InterruptedError):
+            return b"".join(chunks), None
+        except OSError as exc:
+            return b"".join(chunks), exc
+        if not b:
+            return b"".join(chunks), None
+        chunks.append(b)
+
+
 class FdPort:
     """One end of a byte stream by file descriptor, non-blocking (the robot's end of a pty).
 
@@ -65,19 +81,10 @@ class FdPort:
         return self.fd
 
     def read(self) -> bytes:
-        chunks = []
-        while True:
-            try:
-                b = os.read(self.fd, 65536)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:          # the other end closed
-                self.closed = True
-                break
-            if not b:
-                break
-            chunks.append(b)
-        return b"".join(chunks)
+        data, err = _drain(self.fd)
+        if err is not None:          # the other end closed
+            self.closed = True
+        return data
 
     def write(self, data: bytes) -> None:
         self._pending.extend(data)
@@ -130,24 +137,16 @@ class SerialPort:
         return self.fd
 
     def read(self) -> bytes:
-        chunks = []
-        while True:
-            try:
-                b = os.read(self.fd, 65536)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError as exc:
-                raise LinkLost(self.name, _why(exc)) from None
-            if not b:
-                break
-            chunks.append(b)
-        if not chunks:
+        data, err = _drain(self.fd)
+        if err is not None:
+            raise LinkLost(self.name, _why(err))
+        if not data:
             # A raw terminal reads nothing both when it has nothing and when its other end
             # has gone (a pseudo-terminal's other side closed): poll(2) tells them apart.
             ev = self._poll.poll(0)
             if ev and ev[0][1] & (select.POLLHUP | select.POLLERR):
                 raise LinkLost(self.name, "the other end hung up")
-        return b"".join(chunks)
+        return data
 
     def write(self, data: bytes) -> None:
         self._pending.extend(data)

@@ -21,6 +21,7 @@ lockstep run. It records each tick for the time series and ``timing.json``.
 """
 from __future__ import annotations
 
+import gc
 import math
 import time
 from collections import deque
@@ -337,14 +338,35 @@ class Master:
                 if r.reply is None or r.reply.type == pr.ERROR:
                     continue
                 d = self.devices[r.addr]
-                if r.mtype == pr.VERSION_REPLY - 1:       # VERSION_READ
+                if r.mtype == pr.VERSION_READ:
                     v = pr.unpack(pr.VERSION_REPLY, r.reply.payload)
                     d["firmware"] = f"{v[2]}.{v[3]}.{v[4]}"
                 else:
                     item, value = pr.unpack(pr.CONFIG, r.reply.payload)
                     d.setdefault("config", {})[pr.CONFIG_ITEMS[item]] = value
+        self._check_configs()
         self._reset_all()
         self._calibrate(timeout)
+
+    def _check_configs(self) -> None:
+        """Each slave's configuration as read against the one the scenario's slaves have
+        (omms.system.robot.slave_configs): a difference is an event, not a stop."""
+        from .robot import samples_per_tick, slave_configs
+        sv = self.run.servo
+        dt = self.T / samples_per_tick(self.s, self.s.plant == "mujoco")
+        for want in slave_configs(sv, dt, self.T):
+            a = want["address"]
+            got = self.devices.get(a, {}).get("config")
+            if got is None:
+                self.events.append((0.0, f"slave {a}: its configuration could not be read"))
+                continue
+            for key, value in want.items():
+                if key == "address" or key not in got:
+                    continue
+                v = float(value)
+                if not math.isclose(got[key], v, rel_tol=1e-12, abs_tol=1e-15):
+                    self.events.append((0.0, f"slave {a} is configured with {key} = "
+                                             f"{got[key]:g}; the scenario's slaves with {v:g}"))
 
     def _req(self, addr, mtype, payload, answer, timeout_ns: int = 0) -> _Request:
         r = _Request(addr, mtype, payload, answer)
@@ -548,10 +570,19 @@ class Master:
         skipped (counted), never run late in a burst. Ends early on a stop (the law's
         checks, a loss of tracking, a lost link, a signal)."""
         clock = self.clock
-        # The ticks' times: on the clock's grid of periods after power-up.
-        self.t0_ns = -(-clock.now() // self.T_ns) * self.T_ns
         stalls = list(self.faults.master_stall) if self.faults is not None else []
         k = 0
+        # No garbage collection on the schedule: a full collection walks every object of
+        # the tick log, tens of ms at a random tick (a 46 ms gap, three ticks skipped and
+        # every watchdog tripped in a 60 s run at real time, benchmarks/realtime.py). What
+        # is there now is frozen out of the collector (before the schedule starts: this
+        # first collection takes tens of ms itself); the young generation is collected in a
+        # tick's idle time; reference cycles wait for the end.
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        # The ticks' times: on the clock's grid of periods, from the next after now.
+        self.t0_ns = -(-clock.now() // self.T_ns) * self.T_ns
         try:
             while k <= self.n:
                 due = self.t0_ns + k * self.T_ns
@@ -562,6 +593,8 @@ class Master:
                     self.skipped.extend(range(k, k_now))
                     k = k_now
                     continue
+                if not clock.lockstep and due - clock.now() > 0.4 * self.T_ns:
+                    gc.collect(0)
                 while clock.now() < due:
                     for name, fr in clock.wait(due):
                         self._dispatch(name, fr)
@@ -592,6 +625,9 @@ class Master:
             self.stop_reason = f"link lost: {exc}"
         except KeyboardInterrupt:
             self.stop_reason = "interrupted"
+        finally:
+            gc.enable()
+            gc.unfreeze()
 
     def finish(self) -> None:
         """The end of a run: a broadcast RESET (every motor stops at its next sample; the

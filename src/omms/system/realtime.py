@@ -45,7 +45,7 @@ from ..scenario import dumps
 from ..simulation import SimulationResult, run_steps
 from . import protocol as pr
 from .agreement import agreement, agreement_markdown, offline
-from .clock import LockstepClock, WallClock, realtime_setup
+from .clock import LockstepClock, WallClock, realtime_end, realtime_setup
 from .faults import parse_faults
 from .link import BUS_BAUD, Link, LinkLost, SerialPort, open_pty
 from .master import Master, MasterError, Timing
@@ -254,6 +254,7 @@ def run_realtime(scenario, out: str, duration: float | None = None, speed: float
             life_r, life_w = os.pipe()
             cfg = {"scenario": scen_path, "speed": speed, "duration": duration,
                    "faults": faults, "mode": clock, "wire": wire, "baud": line_baud,
+                   "realtime": bool(realtime),
                    "bus_fd": bus_fd, "sensors_fd": sen_fd, "life_fd": life_r,
                    "parent": os.getpid(), "log": log_path}
             cfg_path = os.path.join(out, "robot.json")
@@ -280,12 +281,16 @@ def run_realtime(scenario, out: str, duration: float | None = None, speed: float
         if stopped["signal"]:
             master.stop_signal = stopped["signal"]
         master.warm()
-        if clock == "wall" and realtime:
-            rt = realtime_setup()
         # The robot compiles its kernels first (tens of seconds on a cold cache).
         master.start(timeout=60.0 if bus is None else 5.0)
-        master.run_loop(progress)
-        master.finish()
+        if clock == "wall" and realtime:
+            rt = realtime_setup()
+        try:
+            master.run_loop(progress)
+            master.finish()
+        finally:
+            if clock == "wall" and realtime:
+                realtime_end()
     except MasterError as exc:
         raise ConfigError("realtime", str(exc)) from None
     except LinkLost as exc:
@@ -507,6 +512,7 @@ def timing_json(master: Master, rlog: dict | None, speed: float, faults, clock: 
         "events": [list(e) for e in master.events] + c.get("events", []),
         "robot_status": c.get("status", None),
         "realtime": rt,
+        "robot_realtime": c.get("realtime"),
     }
     if clock == "wall":
         ws = np.array([e["wall_start"] for e in log])

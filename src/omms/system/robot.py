@@ -134,6 +134,8 @@ class Board:
                 continue
             if fr.type == pr.SYNC:
                 self.latched = self._touch(fields[0], x)
+            elif not mine and fr.type == pr.RESET:
+                pass                         # taken, with nothing to reset
             elif not mine:
                 self.rejected += 1           # a broadcast of another type: never answered
             elif fr.type == pr.HELLO:
@@ -296,8 +298,9 @@ class Robot:
 
     # -- the master's frames -----------------------------------------------------------
 
-    def _from_master(self, name: str, data: bytes) -> tuple:
-        """The master's bytes on link ``name``: frames on the line (at ``self.t``), and its
+    def _from_master(self, name: str, data: bytes, hold: list | None = None) -> tuple:
+        """The master's bytes on link ``name``: frames on the line (at ``self.t``; into
+        ``hold`` instead, if given, for :meth:`_put` to send in a fixed order), and its
         lockstep markers ``(until or None, bye)``."""
         until, bye = None, False
         for fr in self.sniff[name].feed(data):
@@ -316,8 +319,19 @@ class Robot:
                     self.k0 = tick
                     self.t_start = self.next_sample
                 self.syncs.append((tick, self.plant_time(self.t), time.perf_counter()))
-            self.wires[name].send(self.t, "master", fr.raw, self.plant_time(self.t))
+            if hold is None:
+                self.wires[name].send(self.t, "master", fr.raw, self.plant_time(self.t))
+            else:
+                hold.append(fr.raw)
         return until, bye
+
+    def _put(self, held: dict) -> None:
+        """The master's frames of one instant on the lines, link by link in a fixed order:
+        the fault generator draws for them in the same order in every run (the order in
+        which the two ports were read is the host's)."""
+        for name in self.ports:
+            for raw in held[name]:
+                self.wires[name].send(self.t, "master", raw, self.plant_time(self.t))
 
     # -- the world's events ------------------------------------------------------------
 
@@ -489,6 +503,7 @@ class Robot:
         Returns ``until`` (ns), or None when the run is over."""
         want = set(self.ports)
         until, bye = None, False
+        held = {name: [] for name in self.ports}
         fds = {p.fileno(): n for n, p in self.ports.items()}
         if self.life is not None:
             fds[self.life] = "life"
@@ -506,11 +521,12 @@ class Robot:
                     self.stop = "ports closed"
                     self.status = "the master closed its links"
                     break
-                u, b = self._from_master(name, data)
+                u, b = self._from_master(name, data, held[name])
                 if u is not None or b:
                     want.discard(name)
                     until = u if u is not None else until
                     bye |= b
+        self._put(held)
         if self.stop:
             return None
         if bye:
@@ -539,6 +555,9 @@ class Robot:
         self.late_periods += lag > self.dt
 
     def loop_wall(self) -> None:
+        if self.cfg.get("realtime"):
+            from .clock import realtime_setup
+            self.realtime = realtime_setup()
         self.epoch = time.perf_counter_ns()
         fds = {p.fileno(): n for n, p in self.ports.items()}
         if self.life is not None:
@@ -595,6 +614,7 @@ class Robot:
                     "lag_max_s": self.lag_max, "lag_at_s": self.lag_t,
                     "late_periods": self.late_periods, "mode": self.mode,
                     "per_tick": self.per_tick, "waits": self.waits,
+                    "realtime": getattr(self, "realtime", None),
                     "sim_time_s": self.t * 1e-9}
         np.savez(path, periods=np.array(self.periods, dtype=float).reshape(-1, 28),
                  syncs=np.array(self.syncs, dtype=float).reshape(-1, 3),
