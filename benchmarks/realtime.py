@@ -48,6 +48,18 @@ ROOT = os.path.dirname(HERE)
 #: Section 5.2's bounds, as docs/realistic.md holds them (mm, deg): max |e_i| after 10 s.
 BOUNDS = {"e1": 0.7, "e2": 0.8, "e3": 2.3, "e4": 1.3, "e5": 0.6, "e6": 1.4}
 SIGNALS = ("e1", "e2", "e3", "e4", "e5", "e6")
+#: What a fault may cost against the clean link (omms.system.agreement's margin): 20 % of
+#: max |e_i| after 10 s, or these floors (mm, deg), whichever is larger.
+MARGIN, FLOORS = 0.20, {"e1": 0.1, "e2": 0.1, "e3": 0.05, "e4": 0.1, "e5": 0.1, "e6": 0.05}
+
+
+def as_clean(row: dict, clean: dict):
+    """Whether ``row``'s max |e_i| after 10 s are the clean run's within the margin (None
+    if either has none)."""
+    a, b = row["max_after_10s"], clean["max_after_10s"]
+    if any(a[n] is None or b[n] is None for n in SIGNALS):
+        return None
+    return all(abs(a[n] - b[n]) <= max(MARGIN * b[n], FLOORS[n]) for n in SIGNALS)
 
 #: The fault cases: (label, --faults SPEC).
 FAULTS = (
@@ -165,6 +177,7 @@ def part_faults(duration: float, tmp: str) -> dict:
     rows = []
     for i, (label, spec) in enumerate(FAULTS):
         r = run(duration, os.path.join(tmp, f"fault{i}"), faults=spec, compare=False)
+        r["as_clean"] = as_clean(r, rows[0]) if rows else True
         rows.append({"label": label, "faults": spec, **r})
         print(f"  {label}: {r['status']}", file=sys.stderr)
     return {"duration_s": duration, "rows": rows}
@@ -172,11 +185,13 @@ def part_faults(duration: float, tmp: str) -> dict:
 
 def part_loss(duration: float, tmp: str) -> dict:
     rows = []
-    for p in (0.05, 0.075, 0.1, 0.15):
-        r = run(duration, os.path.join(tmp, f"loss{p}"), faults=f"loss={p:g}", compare=False)
+    for p in (0.0, 0.05, 0.1, 0.15, 0.2, 0.3):
+        spec = f"loss={p:g}" if p else ""
+        r = run(duration, os.path.join(tmp, f"loss{p}"), faults=spec, compare=False)
+        r["as_clean"] = as_clean(r, rows[0]) if rows else True
         rows.append({"loss": p, **r})
         print(f"  loss {p:g}: {r['status']} {r['max_after_10s']}", file=sys.stderr)
-        if r["bounds_hold"] is False:
+        if r["as_clean"] is not True:
             break
     return {"duration_s": duration, "rows": rows}
 
@@ -279,13 +294,14 @@ def table_bus(d: dict) -> str:
 def table_faults(d: dict) -> str:
     lines = [f"`python benchmarks/realtime.py --part faults` ({d['_date']}): {d['duration_s']:g} s "
              "of `realistic` each, lockstep (each row repeats from the scenario's seed), the "
-             "analytic robot. max \\|e\\| after 10 s (mm, deg), and whether all six are within "
-             "Section 5.2's bounds as docs/realistic.md holds them (e1 0.7, e2 0.8, e4 1.3, "
-             "e5 0.6 mm; e3 2.3, e6 1.4 deg):", "",
+             "analytic robot. max \\|e\\| after 10 s (mm, deg); *as clean*: all six within 20 % "
+             "(or 0.1 mm, 0.05 deg) of the clean link's, the margin of agreement.md. (The clean "
+             "link itself is outside Section 5.2's e1 and e2: `realistic` places the robot on "
+             "its rail by hand, docs/tuning.md.)", "",
              "| fault | " + " | ".join(SIGNALS) + " | STATUS missing | asked again | "
-             "watchdog trips in the run | bounds hold | status |", "|---" * 12 + "|"]
+             "watchdog trips in the run | as clean | status |", "|---" * 12 + "|"]
     for r in d["rows"]:
-        hold = {True: "yes", False: "no", None: "-"}[r["bounds_hold"]]
+        hold = {True: "yes", False: "no", None: "-"}[r.get("as_clean")]
         st = r["status"] if len(r["status"]) < 70 else r["status"][:67] + "..."
         lines.append(f"| {r['label']} | {_errs(r)} | {r['missing']['status']} | {r['resent']} | "
                      f"{r['trips_during_run']} | {hold} | {st} |")
@@ -294,12 +310,14 @@ def table_faults(d: dict) -> str:
 
 def table_loss(d: dict) -> str:
     lines = [f"`python benchmarks/realtime.py --part loss` ({d['_date']}): {d['duration_s']:g} s "
-             "each, lockstep. max \\|e\\| after 10 s (mm, deg):", "",
-             "| loss | " + " | ".join(SIGNALS) + " | STATUS missing | bounds hold |",
-             "|---" * 9 + "|"]
+             "each, lockstep, frame loss rising until the errors leave the clean link's margin. "
+             "max \\|e\\| after 10 s (mm, deg):", "",
+             "| loss | " + " | ".join(SIGNALS) + " | STATUS missing | asked again | as clean |",
+             "|---" * 10 + "|"]
     for r in d["rows"]:
-        hold = {True: "yes", False: "no", None: "-"}[r["bounds_hold"]]
-        lines.append(f"| {r['loss']:.1%} | {_errs(r)} | {r['missing']['status']} | {hold} |")
+        hold = {True: "yes", False: "no", None: "-"}[r.get("as_clean")]
+        lines.append(f"| {r['loss']:.0%} | {_errs(r)} | {r['missing']['status']} | "
+                     f"{r['resent']} | {hold} |")
     return "\n".join(lines) + "\n"
 
 

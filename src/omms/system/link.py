@@ -27,6 +27,10 @@ SERIAL_SETTINGS = {"bytesize": 8, "parity": "N", "stopbits": 1, "xonxoff": False
                    "rtscts": False, "dsrdtr": False}
 #: The inter-byte timeout on a link without a baud rate (a pseudo-terminal), ns.
 PTY_INTER_BYTE_NS = 500_000
+#: The least inter-byte timeout of a reader on the wall clock behind an operating system
+#: (a USB adapter delivers bytes in packets, a pseudo-terminal in the writer's chunks,
+#: each when the reader is scheduled), ns; a device's UART times 3.5 characters itself.
+HOST_INTER_BYTE_NS = 2_000_000
 
 
 def inter_byte_ns(baud: float | None) -> int:
@@ -189,14 +193,20 @@ class Link:
     baud : float, optional
         The line's baud rate (for the reply timeouts and the inter-byte timeout); None for a
         line without one (a pseudo-terminal with the ideal wire).
+    host : bool
+        The link is read on the wall clock through the operating system: its inter-byte
+        timeout is at least :data:`HOST_INTER_BYTE_NS` (in lockstep the simulated line's
+        own, as docs/protocol.md gives it).
     """
 
-    def __init__(self, port, name: str, baud: float | None = None):
+    def __init__(self, port, name: str, baud: float | None = None, host: bool = False):
         self.port = port
         self.name = name
         self.baud = baud
         self.byte_ns = byte_ns(baud)
         self.t_ib = inter_byte_ns(baud)
+        if host:
+            self.t_ib = max(self.t_ib, HOST_INTER_BYTE_NS)
         self.parser = pr.Parser()
         self.seq = 0
         self.sent = 0

@@ -274,7 +274,8 @@ def run_realtime(scenario, out: str, duration: float | None = None, speed: float
             ports = {"bus": SerialPort(bus, int(baud or BUS_BAUD), "bus")}
             if sensors is not None:
                 ports["sensors"] = SerialPort(sensors, int(baud or BUS_BAUD), "sensors")
-        links = {name: Link(p, name, line_baud) for name, p in ports.items()}
+        links = {name: Link(p, name, line_baud, host=clock == "wall")
+                 for name, p in ports.items()}
         clk = (LockstepClock(links) if clock == "lockstep" else
                WallClock(links, speed, simulator=bus is None))
         master = Master(scenario, links, clk, duration, law=law, faults=fspec, timing=timing)
