@@ -301,7 +301,6 @@ class Master:
         """HELLO, VERSION, CONFIG, RESET and the potentiometers' calibration
         (docs/protocol.md, "A tick", power-up). A device that does not answer HELLO within
         ``timeout`` s (HELLO again every 50 ms), or is of the wrong kind, is a MasterError."""
-        bus = self.links["bus"]
         sensors = "sensors" in self.links
         every = int(HELLO_EVERY * 1e9)
         tries = max(1, int(timeout / HELLO_EVERY))
@@ -422,7 +421,6 @@ class Master:
                           self.law_state, self.run, 0)
         from ..kernels.records import Setpoints
         self.K.slaves.motor_setpoints(Setpoints(z, z, z, z), 0.0, 1.0, 1.0)
-        self.watch_probe = LostWatch(self.s.sim, self.T)
 
     # -- one tick -----------------------------------------------------------------------
 

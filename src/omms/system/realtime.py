@@ -531,7 +531,7 @@ def _master_only(result: SimulationResult, out: str, master: Master) -> dict:
     from ..report import json_text
     result.to_csv(os.path.join(out, "timeseries.csv"))
     meas = {}
-    for i, name in enumerate(("e1", "e2", "e3", "e4", "e5", "e6")):
+    for name in ("e1", "e2", "e3", "e4", "e5", "e6"):
         v = result[f"{name}_meas"]
         scale, unit = (1e3, "mm") if name in ("e1", "e2", "e4", "e5") else (180 / math.pi,
                                                                              "deg")
