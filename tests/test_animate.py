@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from omms.animate import (FRAME_SIZE, GIF_MEMORY_CAP, MAX_FRAMES, animate_run,
-                          check_gif_memory, frame_rows, load_run)
+from omms.figures.animate import FRAME_SIZE, GIF_MEMORY_CAP, MAX_FRAMES, animate_run, check_gif_memory, frame_rows, load_run
 from omms.cli import main
 from omms.config import ConfigError
 from omms.kernels.records import COLUMNS

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import omms
-from omms import pack, scenario as sc
+from omms.sim import pack
+from omms import scenario as sc
 from omms.sensors import calibration
 
 HAND = ["sensors.calibration.start_sd_mm=2.0", "sensors.calibration.start_heading_sd_deg=0.3"]

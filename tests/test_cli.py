@@ -8,7 +8,7 @@ import pytest
 
 from omms import scenario as sc
 from omms.cli import main
-from omms.simulation import COLUMNS
+from omms.sim.simulation import COLUMNS
 
 REQUIRED = ("t X_R Y_R Phi_R X_E Y_E Phi_E X_C Y_C Phi_C theta1 theta2 theta3 dtheta1 dtheta2 "
             "dtheta3 e1 e2 e3 e4 e5 e6 ev1 ev2 ev3 Sv1 Sv2 Sv3 S4 S5 S6 tau1 tau2 tau3 mu1 mu2 "

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 import omms
-from omms import compare, scenario as sc
+from omms.report import compare
+from omms import scenario as sc
 from omms.cli import main
 
 
@@ -32,7 +33,7 @@ def test_cli_compare_writes_table_json_and_figures(tmp_path, capsys):
     md = (out / "comparison.md").read_text()
     assert "| paper |" in md and "| paper_unknown |" in md
     figs = sorted(p.name for p in (out / "figures").iterdir())
-    assert figs == sorted(f for f, _, _ in __import__("omms.plotting").plotting.OVERLAYS)
+    assert figs == sorted(f for f, _, _ in __import__("omms.figures.plotting").figures.plotting.OVERLAYS)
     assert "paper_unknown" in capsys.readouterr().out
 
 

@@ -63,7 +63,7 @@ def test_the_paper_law_as_an_agent_follows_the_path_and_truncates_at_the_end():
 
 
 def _model(s):
-    from omms import pack
+    from omms.sim import pack
     ctl = pack.controller_record(s)
     return ctl.model, ctl.gains.theta_d, ctl.p_P, s.controller, False, s.engine
 

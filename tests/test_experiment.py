@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import omms
-from omms import experiment
+from omms.sim import experiment
 from omms.cli import main
 
 pytest.importorskip("mujoco")

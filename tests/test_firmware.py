@@ -25,8 +25,7 @@ from omms.config import ConfigError
 from omms.kernels import slaves as model
 from omms.kernels.actuators import saturate
 from omms.kernels.adc import encoder_count
-from omms.kernels.records import (Applied, Command, Limits, Servo, ServoState, Setpoints,
-                                  SlaveParams, SlaveState, State)
+from omms.kernels.records import Applied, Command, Limits, Servo, ServoState, Setpoints, SlaveParams, SlaveState, State
 from omms.system import firmware as fw
 from omms.system import protocol as pr
 
@@ -37,7 +36,7 @@ except ConfigError as exc:  # pragma: no cover - only without a C compiler
         pytest.skip(str(exc), allow_module_level=True)
     raise
 
-DT = 0.01 / 10                      # the slave period of omms.pack.servo_record (T / steps)
+DT = 0.01 / 10                      # the slave period of omms.sim.pack.servo_record (T / steps)
 K_JOINT = 2000 * 144 / (2 * math.pi)  # counts/rad (omms.sensors.joints: 500 lines x4, 144:1)
 K_WHEEL = 2000 * 71 / (2 * math.pi)   # 500 lines x4, 71:1
 SAFE_NOSP = pr.FLAG_SAFE | pr.FLAG_NO_SETPOINT
@@ -594,7 +593,7 @@ def test_inter_byte_timeout_searches_the_bytes_it_held():
 
 
 def _servo_record(limits: Limits) -> Servo:
-    """A run's Servo as omms.pack.servo_record builds it: the default gains."""
+    """A run's Servo as omms.sim.pack.servo_record builds it: the default gains."""
     params = SlaveParams(True, 10, True, (100.0, 100.0, 100.0), (2000.0, 2000.0, 2000.0),
                          (1.0, 1.0, 1.0), (20.0, 20.0, 20.0), (0.21, 0.083, 0.0061))
     return Servo(params, limits, True, K_JOINT, K_WHEEL,

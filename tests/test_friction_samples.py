@@ -1,4 +1,4 @@
-"""The friction samples of omms.disturbance: their statistics against closed forms, and the
+"""The friction samples of omms.model.disturbance: their statistics against closed forms, and the
 compiled Ornstein-Uhlenbeck recursion against the numpy one it replaced, bit for bit."""
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from omms import engine
-from omms.disturbance import DisturbanceSpec, draw_friction_samples
+from omms.model.disturbance import DisturbanceSpec, draw_friction_samples
 
 
 def _numpy_recursion(xi, a, g):

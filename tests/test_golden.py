@@ -36,7 +36,7 @@ import pytest
 
 import omms
 from omms import analysis, scenario as sc
-from omms.simulation import lost_tracking
+from omms.sim.simulation import lost_tracking
 
 HERE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "golden")
 RTOL = 1e-12

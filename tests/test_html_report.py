@@ -1,4 +1,4 @@
-"""The HTML report (omms.html_report, ``omms report``) opened in a real headless Chromium.
+"""The HTML report (omms.html, ``omms report``) opened in a real headless Chromium.
 
 Debian's ``chromium`` and ``chromium-driver`` drive it through selenium: the page of a
 real short run, of a batch folder and of two runs is loaded from file://, and the test
@@ -20,14 +20,14 @@ import pytest
 
 from omms import scenario as sc
 from omms.cli import main
-from omms.html_report import write_report
+from omms.html import write_report
 from omms.report import write_run
 
 ARTIFACTS = os.environ.get("OMMS_TEST_ARTIFACTS") or os.path.join(os.path.dirname(__file__),
                                                                   "artifacts")
 #: A full-length paper run's report must stay under this (the brief: about 10 MB).
 MAX_BYTES = 10e6
-#: The figures of a run page (omms.html_report.PLOTS and the top view).
+#: The figures of a run page (omms.html.PLOTS and the top view).
 RUN_PLOTS = ["plot-fig10-12", "plot-fig13", "plot-fig14", "plot-fig15", "plot-fig16",
              "plot-fig17", "plot-fig18", "plot-fig19", "plot-fig20", "plot-fig21",
              "plot-fig22", "plot-fig23", "plot-fig24", "plot-fig25", "plot-fig26",
@@ -297,7 +297,7 @@ def test_full_length_run_stays_small(tmp_path):
 
 def test_compare_folder_report(tmp_path):
     """omms compare keeps no time series: its table and metric bars, and a note saying so."""
-    from omms.compare import compare
+    from omms.report.compare import compare
     folder = str(tmp_path / "cmp")
     compare([sc.load("paper"), sc.load("paper_unknown")], folder, figures=False, duration=3.0)
     path = write_report([folder], None)

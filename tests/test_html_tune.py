@@ -24,8 +24,8 @@ import pytest
 pytest.importorskip("optuna")
 
 from omms.cli import main  # noqa: E402
-from omms.experiment import PAPER_BOUNDS  # noqa: E402
-from omms.html_report import write_report  # noqa: E402
+from omms.sim.experiment import PAPER_BOUNDS  # noqa: E402
+from omms.html import write_report  # noqa: E402
 from omms.tune import FAILURE  # noqa: E402
 # The browser fixture and helpers of the other report pages: one way to open a page.
 from test_html_report import (_assert_no_errors, _assert_offline, _open,  # noqa: E402,F401

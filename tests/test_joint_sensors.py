@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 import omms
-from omms import engine, pack
+from omms import engine
+from omms.sim import pack
 from omms.config import ConfigError, from_dict
 from omms.kernels import adc, endeffector
 from omms.kernels.arm import fk_local, link_vectors
@@ -170,7 +171,7 @@ def test_encoder_angle_within_one_count():
 
 
 def test_encoder_phases_reproducible():
-    """The power-up phases a run draws (omms.pack.sensing_records): same seed, same phases,
+    """The power-up phases a run draws (omms.sim.pack.sensing_records): same seed, same phases,
     each in [0, 1)."""
     sc = omms.load("paper", ["sensors.mode=hardware"])
     x0 = pack.initial_state(sc)

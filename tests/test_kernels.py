@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import omms
-from omms import engine, pack
+from omms import engine
+from omms.sim import pack
 from omms.kernels import plant
 from omms.kernels.records import Friction, Input, Plant, State
 

@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 
 import omms
-from omms import pack
+from omms.sim import pack
 from omms.kernels.endeffector import kinematics
 from omms.kernels.laws.paper import paper_law
 from omms.kernels.records import Measurement, Reference
-from omms.path import PathSpec, Segment
+from omms.model.path import PathSpec, Segment
 
 ZERO3 = (0.0, 0.0, 0.0)
 

@@ -31,7 +31,8 @@ import numpy as np
 import pytest
 
 import omms
-from omms import engine, plants, scenario as sc
+from omms import engine, scenario as sc
+from omms.sim import plants
 from omms.kernels import loop, sensing, tick
 
 #: The State fields no controller may read with hardware sensors: it estimates them.

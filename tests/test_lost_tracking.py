@@ -1,6 +1,6 @@
 """Loss of control is a stop with a reason, not "completed" (issue 11, defect 4).
 
-The rules (omms.simulation, ``sim.lost_error``, ``sim.lost_time``): the largest of |e1|,
+The rules (omms.sim.simulation, ``sim.lost_error``, ``sim.lost_time``): the largest of |e1|,
 |e2|, |e4|, |e5| above the bound at every sample for the stated time, or det J of the
 other sign than at the start. Checked against an independent scan of the same run with
 the check off, which also shows that the check changes no number before its stop.
@@ -86,7 +86,7 @@ def test_bad_rules_name_the_field(key, value):
 def test_duration_means_the_same_in_the_library_and_the_cli():
     """0 (or None) is the path's duration, as sim.duration = 0 is in a file; NaN, inf and
     negative durations are one ConfigError naming ``duration``."""
-    from omms.simulation import run_steps
+    from omms.sim.simulation import run_steps
     s = omms.load("paper")
     assert run_steps(s, 0.0) == run_steps(s, None) == run_steps(s)
     assert run_steps(s, 0.0) == round(s.path_model.duration / s.sim.dt_control)

@@ -12,10 +12,11 @@ import numpy as np
 import pytest
 
 import omms
-from omms import batch, pack, scenario as sc
+from omms import batch, scenario as sc
+from omms.sim import pack
 from omms.cli import main
 from omms.config import ConfigError, _type_hints, to_dict
-from omms.params import RobotParams
+from omms.model.params import RobotParams
 
 COMMANDS = ("u1", "u2", "u3", "tau1", "tau2", "tau3")
 

@@ -1,4 +1,4 @@
-"""Output folders (omms.outdir): bad --out paths, the default runs/NAME, whose folder a run may
+"""Output folders (omms.io.outdir): bad --out paths, the default runs/NAME, whose folder a run may
 write into, the run a scenario.toml reproduces, and the size of a run before it starts.
 
 Real folders, files, processes and resource limits; a full disk is a real small tmpfs (skipped
@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 import omms
-from omms import outdir, report, scenario as sc
+from omms.io import outdir
+from omms import report, scenario as sc
 from omms.cli import main
 from omms.config import ConfigError
 
@@ -230,7 +231,7 @@ def test_the_estimate_against_a_real_run(tmp_path):
 
 
 def test_to_csv_in_pieces_with_progress_is_the_whole_table_at_once(tmp_path):
-    from omms.result import CSV_CHUNK_ROWS
+    from omms.sim.result import CSV_CHUNK_ROWS
     r = omms.simulate(sc.load("paper"), duration=50.0)       # 5001 rows: three pieces
     seen = []
     r.to_csv(str(tmp_path / "a.csv"), seen.append)

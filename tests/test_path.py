@@ -1,4 +1,4 @@
-"""Independent-oracle tests of omms.path (Fig. 9 reference path, Table 2 start).
+"""Independent-oracle tests of omms.model.path (Fig. 9 reference path, Table 2 start).
 
 Oracles: hand geometry of the paper path, continuity across junctions,
 finite differences of the reference, and the sign convention of arcs.
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from omms.path import PAPER_SEGMENTS, Path, PathSpec, Segment
+from omms.model.path import PAPER_SEGMENTS, Path, PathSpec, Segment
 
 
 @pytest.fixture

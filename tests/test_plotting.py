@@ -1,4 +1,4 @@
-"""Tests of the figure set (omms.plotting, omms.figures): files and formats, figures returned
+"""Tests of the figure set (omms.figures.plotting, omms.figures): files and formats, figures returned
 without writing, the bounds and expected values each figure draws for its claim, the
 measured-against-true figures of a run with sensors, the top view's snapshots, envelope."""
 import struct
@@ -9,7 +9,9 @@ import pytest
 from matplotlib.figure import Figure
 
 import omms
-from omms import analysis, plotting, steady
+from omms import analysis
+from omms.figures import plotting
+from omms.analysis import steady
 from omms.cli import main
 from omms.config import ConfigError
 from omms.figures import series

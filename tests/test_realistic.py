@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import omms
-from omms import actuators
+from omms.model import actuators
 from omms import scenario as sc
 
 # Section 5.2's experimental bounds: e1, e2 (m), e3 (rad), e4, e5 (m), e6 (rad).
@@ -164,7 +164,7 @@ def test_pid_baseline_needs_the_slave_loops_and_is_worse():
 
 
 def test_anti_windup_freezes_the_integral_of_a_clipped_joint():
-    from omms import pack
+    from omms.sim import pack
     from omms.kernels.endeffector import kinematics
     from omms.kernels.laws.paper import paper_law
     from omms.kernels.records import Command, Measurement, Reference

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from omms.scenario import load as load_scenario
-from omms.simulation import simulate
+from omms.sim.simulation import simulate
 
 WATCHDOG = 0.05          # s, five master periods (docs/protocol.md)
 DT_SLAVE = 1e-3          # s, the slaves' period in the realistic scenario
@@ -230,7 +230,7 @@ def test_link_cut_stops_the_motors_within_the_watchdog_time(tmp_path):
 
 
 def test_lost_tracking_stops_the_run_on_the_measured_errors(tmp_path):
-    # The offline stop (sim.lost_*, omms.simulation.LostWatch) on what the master measures:
+    # The offline stop (sim.lost_*, omms.sim.simulation.LostWatch) on what the master measures:
     # a bound of 20 um is passed at once, so the run stops after lost_time; the master's
     # broadcast RESET stops the motors at the next sample.
     p, out = _cli(tmp_path, "--set", "sim.lost_error=2e-5", "--set", "sim.lost_time=0.2",
@@ -450,7 +450,7 @@ def test_sigkill_of_the_robot_before_the_first_sync(tmp_path):
 
 def _devices(tmp_path, n_slaves=6):
     """A hub of pseudo-terminals (the bus) and one omms_slave_posix per address on it."""
-    from omms import pack
+    from omms.sim import pack
     from omms.system import firmware as fw
     from omms.system.robot import slave_configs
     s = load_scenario("realistic")

@@ -19,7 +19,7 @@ from omms import scenario as sc
 from omms.config import ConfigError
 from omms.kernels.records import COLUMN_UNITS, COLUMNS
 from omms.report import write_result, write_run
-from omms.simulation import SimulationResult, simulate
+from omms.sim.simulation import SimulationResult, simulate
 
 pa = pytest.importorskip("pyarrow")
 pq = pytest.importorskip("pyarrow.parquet")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from omms import batch, report, scenario as sc
-from omms.batch_summary import SMALLER_IS_WORSE
+from omms.batch.summary import SMALLER_IS_WORSE
 
 
 def _strict(text):
@@ -205,7 +205,7 @@ def test_a_summary_that_cannot_be_written_stops_the_batch_and_a_rerun_writes_it(
 # --- 4. Section 5.2's table, measured and true ------------------------------------------
 
 def test_a_run_with_sensors_reports_section_5_2_measured_and_true(tmp_path):
-    from omms import experiment
+    from omms.sim import experiment
     scen = sc.load("realistic", ["sim.duration=15"])
     summary = report.write_run(scen, str(tmp_path / "r"), figures=False)
     rows = summary["section_5_2"]

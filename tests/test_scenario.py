@@ -109,7 +109,7 @@ def test_nested_relative_bases_and_bad_files(tmp_path):
     ("model.robot.arm.dynamics=printed", None, None),
 ])
 def test_run_length_and_cross_field_checks(override, field, reason):
-    from omms.simulation import run_steps
+    from omms.sim.simulation import run_steps
     if field is None:
         with pytest.raises(ConfigError, match="L1 = L2 = L3") as exc:
             sc.load("paper", [override, "model.robot.arm.L1=0.2"])

@@ -1,10 +1,10 @@
-"""Wheel slip on the analytic plant (omms.wheels, ``[robot.wheels]``; issue 13, item 3).
+"""Wheel slip on the analytic plant (omms.model.wheels, ``[robot.wheels]``; issue 13, item 3).
 
 - Zero slip is Eq. 6 bit for bit: no built-in turns the model on; the plant with the model
   on but every magnitude 0 integrates the same wheel angles as Eq. 6's; the slip never
   moves the robot (the motion is Eqs. 12 and 18's, only the wheel angles change).
 - With slip, a steady drive's wheel angles follow the model's closed form (an independent
-  numpy implementation of omms.wheels' formula, with the ripple integrated exactly).
+  numpy implementation of omms.model.wheels' formula, with the ripple integrated exactly).
 - The odometry of ``examples/realistic_slip.toml`` drifts by the size docs/model.md states
   (5 seeds, 30 s), where ``realistic`` stays within micrometres.
 - The same seed gives the same wheels and the same run, bit for bit.
@@ -17,7 +17,9 @@ import numpy as np
 import pytest
 
 import omms
-from omms import engine, odometry, pack, wheels
+from omms import engine
+from omms.sim import odometry, pack
+from omms.model import wheels
 from omms import scenario as sc
 from omms.cli import main
 from omms.config import ConfigError
@@ -109,7 +111,7 @@ def test_compiled_slip_equals_plain_python():
 
 
 def _closed_form_rates(x, u, p, fM_max, v_slip):
-    """``g_i`` (m/s), the numerator of omms.wheels' law, from the paper's geometry: Eqs. 2-6
+    """``g_i`` (m/s), the numerator of omms.model.wheels' law, from the paper's geometry: Eqs. 2-6
     for the ground speeds, the contact velocity along each axle, Eq. 11 and coulomb
     friction for the drive force; written here from the equations, not the kernels."""
     a = 2.0 * np.pi * np.arange(3) / 3.0 + x.Phi_C

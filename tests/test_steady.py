@@ -1,5 +1,5 @@
 """Claims that fit the run (issue 12, item 2): the steady wheel speeds of each kind of
-segment in closed form (omms.steady) against the geometry and against closed-loop runs on
+segment in closed form (omms.analysis.steady) against the geometry and against closed-loop runs on
 new paths; the paper's values only where they apply; "not assessed" on short runs."""
 import math
 import subprocess
@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 import omms
-from omms import analysis, scenario as sc, steady
-from omms.path import Path, PathSpec, Segment
+from omms import analysis, scenario as sc
+from omms.analysis import steady
+from omms.model.path import Path, PathSpec, Segment
 
 RIGHT = ("path.segments=[{kind='line',length=0.3},{kind='arc',radius=0.3,angle_deg=-90.0},"
          "{kind='line',length=0.3},{kind='arc',radius=0.4,angle_deg=-180.0},"
@@ -37,7 +38,7 @@ def runs():
 @pytest.mark.parametrize("p_P, delta", [((0.0, 0.435), 0.0), ((0.066, 0.43), 0.0),
                                          ((0.05, 0.3), 0.4)])
 def test_body_twist_is_the_derivative_of_the_platforms_pose(kappa, p_P, delta):
-    # The platform's pose from the path's geometry (omms.path, not omms.steady): E on the
+    # The platform's pose from the path's geometry (omms.model.path, not omms.analysis.steady): E on the
     # path with its heading on the tangent, C = E - R(Phi_C) p_P, Phi_C = Phi_E - delta.
     seg = (Segment("line", length=1.0) if kappa == 0 else
            Segment("arc", radius=1 / abs(kappa), angle_deg=math.copysign(60.0, kappa)))

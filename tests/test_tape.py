@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 import omms
-from omms import engine, pack, scenario as sc
+from omms import engine, scenario as sc
+from omms.sim import pack
 from omms.config import ConfigError
 from omms.kernels.arm import fk_local, link_vectors
 from omms.kernels.endeffector import q_WE

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import omms
-from omms import pack
+from omms.sim import pack
 from omms.config import ConfigError
 from omms.kernels.arm import fk_local, link_vectors
 from omms.kernels.endeffector import q_WE

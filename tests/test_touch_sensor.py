@@ -3,7 +3,7 @@
 The spec, the rail's tables and the study helpers are omms.sensors.touch, the
 geometry and Eq. 47 the kernels of omms.kernels.touch. Oracles: poses with
 readings worked out by hand (line and arc geometry typed out here),
-omms.path.Path for the guide, omms.kernels.endeffector.tracking_error (Eq. 19)
+omms.model.path.Path for the guide, omms.kernels.endeffector.tracking_error (Eq. 19)
 for the true errors, a brute-force nearest point, and the Python kernels for
 their numba-compiled twins.
 """
@@ -16,7 +16,7 @@ from omms import engine
 from omms.config import ConfigError, from_dict
 from omms.kernels import adc, endeffector, touch as kt
 from omms.kernels.records import AdcChannel, TouchParams
-from omms.path import Path, PathSpec, Segment
+from omms.model.path import Path, PathSpec, Segment
 from omms.sensors import touch as ts
 
 SPEC = ts.TouchSensorSpec()
@@ -54,7 +54,7 @@ def hand_pivot_height(rho, r, b, left):
 
 
 def test_guide_table_reproduces_the_path():
-    """Oracle: omms.path.Path.at_arclength on [0, length)."""
+    """Oracle: omms.model.path.Path.at_arclength on [0, length)."""
     g = TABLES[0]
     s = np.linspace(0.0, PATH.length - 1e-9, 777)
     ref = np.array(PATH.at_arclength(s)).T

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 import omms
-from omms import engine, pack, scenario as sc
+from omms import engine, scenario as sc
+from omms.sim import pack
 from omms.kernels.records import Readings
 from omms.sensors import touch as ts
 

@@ -390,8 +390,7 @@ def test_pruning_is_exact_for_the_worst_ratio(tmp_path, capsys):
     import dataclasses
 
     from omms import scenario as sc
-    from omms.tune import Objective, _scenario_of, aggregate, parse_space, run_metrics, \
-        run_value
+    from omms.tune import Objective, _scenario_of, aggregate, parse_space, run_metrics, run_value
     out = tmp_path / "pruned"
     code, cap = _tune(["--trials", "8", "--seeds", "2", "--workers", "1", "--holdout", "0",
                        "--prune", "--out", str(out), *SMALL], capsys)

@@ -8,7 +8,7 @@ import sys
 import pytest
 from PIL import Image
 
-from omms.animate import FRAME_SIZE
+from omms.figures.animate import FRAME_SIZE
 from omms.twin.runtime import INSTALL
 
 # `omms ...` with mujoco unimportable, as if it were not installed: None in sys.modules

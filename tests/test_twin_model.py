@@ -8,14 +8,13 @@ import numpy as np
 import pytest
 
 import omms
-from omms import pack
+from omms.sim import pack
 from omms.config import ConfigError
 from omms.kernels import arm
 from omms.kernels.arm import fk_local, link_vectors
 from omms.kernels.platform import wheel_directions, wheel_matrix
 from omms.kernels.records import Command
-from omms.twin.model import (ROLLERS6, ROLLERS6_OVERRIDES, TwinSpec, build_mjcf, cogging_torque,
-                              mass_budget, profile_slope, rolling_radius_profile)
+from omms.twin.model import ROLLERS6, ROLLERS6_OVERRIDES, TwinSpec, build_mjcf, cogging_torque, mass_budget, profile_slope, rolling_radius_profile
 
 mujoco = pytest.importorskip("mujoco")
 THD = np.radians([45.0, 90.0, -45.0])

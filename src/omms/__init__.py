@@ -5,10 +5,10 @@ mobile manipulator system with disturbance and friction" (KC + ISMC for the
 arm, DSMC for the platform).  SI units throughout; see docs/paper-notes.md.
 """
 from .scenario import Scenario, load
-from .simulation import SimulationResult, simulate
-from .runio import load_run
+from .sim.simulation import SimulationResult, simulate
+from .io.runio import load_run
 
-__version__ = "0.1.0"
+from ._version import __version__
 __all__ = ["Scenario", "load", "simulate", "SimulationResult", "load_run", "__version__"]
 
 

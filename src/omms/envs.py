@@ -41,12 +41,13 @@ import math
 
 import numpy as np
 
-from . import engine, pack, plants
-from .actuators import joint_torque_limit
+from . import engine
+from .sim import pack, plants
+from .model.actuators import joint_torque_limit
 from .kernels.records import COLUMNS, Command, Setpoints, Status
 from .laws import NAN_LOG
 from .scenario import apply_overrides, load
-from .simulation import run_steps, status_message
+from .sim.simulation import run_steps, status_message
 
 try:
     import gymnasium

@@ -35,10 +35,9 @@ from typing import NamedTuple, Protocol
 
 from . import engine
 from .config import ConfigError
-from .controllers import ControllerSpec
-from .kernels.records import (Command, Controller, Measurement, PaperLog, Reference, Robot,
-                              Setpoints)
-from .pack import gains_record, initial_law_state, options_record
+from .model.controllers import ControllerSpec
+from .kernels.records import Command, Controller, Measurement, PaperLog, Reference, Robot, Setpoints
+from .sim.pack import gains_record, initial_law_state, options_record
 
 __all__ = ["Law", "Model", "Command", "SlaveCommand", "Setpoints", "Measurement", "Reference",
            "PaperLog", "LawError", "PaperLaw", "PIDLaw", "load", "LawSlot"]

@@ -8,7 +8,7 @@
 * :mod:`~omms.figures.overlay`: several runs side by side (omms compare);
 * :mod:`~omms.figures.build`: :func:`make_figures`, every figure of a run.
 
-omms.plotting is the public facade of this package.
+omms.figures.plotting is the public facade of this package.
 """
 from .build import FIGURE_STEMS, MOTION_FIGURES, make_figures
 from .draw import DPI, FORMATS, MAX_POINTS, check_formats, envelope

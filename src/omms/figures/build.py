@@ -41,7 +41,7 @@ def make_figures(result, folder=None, formats=("png",), dpi: float = DPI, claims
 
     Parameters
     ----------
-    result : omms.result.SimulationResult
+    result : omms.sim.result.SimulationResult
         The run; SI columns (angles in rad), see omms.kernels.records.COLUMNS.
     folder : str or os.PathLike, optional
         Output folder, created if missing. None: nothing is written and the figures are

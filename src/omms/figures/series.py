@@ -27,9 +27,9 @@ from typing import Callable
 
 import numpy as np
 
-from .. import analysis, steady
-from .draw import (DEG, MM, darker, legend_above, new_figure, placeholder, plot_line,
-                   plot_trace, run_tag, window_note, window_rows)
+from .. import analysis
+from ..analysis import steady
+from .draw import DEG, MM, darker, legend_above, new_figure, placeholder, plot_line, plot_trace, run_tag, window_note, window_rows
 from .guides import BOUND, Band, Level, Mark, Span, Steps, draw_guides
 
 __all__ = ["Trace", "Panel", "TimeFigure", "Excerpt", "Tail", "Difference", "Context",
@@ -157,7 +157,7 @@ class Context:
 
     Attributes
     ----------
-    result : omms.result.SimulationResult
+    result : omms.sim.result.SimulationResult
     claims : dict
         The run's claims (omms.analysis.claims) by id.
     nav : int
@@ -287,7 +287,7 @@ def _theta_ylim(ctx, panel):
 
 
 def _wheel_guides(i: int) -> Callable:
-    """Fig. 26, wheel ``i`` (1..3): the steady speed each segment implies (omms.steady),
+    """Fig. 26, wheel ``i`` (1..3): the steady speed each segment implies (omms.analysis.steady),
     the paper's printed values on its path, the segment junctions and where the claims
     average."""
     def guides(ctx, panel):

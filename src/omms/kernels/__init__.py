@@ -4,7 +4,7 @@ A *kernel* is a pure function marked with :func:`kernel`. :mod:`omms.engine`
 runs the kernels either as plain Python (the readable ``reference`` engine) or
 compiled with numba (``compiled``), from this one source. Kernels import only
 ``math``, ``numpy`` and each other; specs, scenario loading and the packing of a
-scenario into records (:mod:`omms.pack`) stand above this package and are never
+scenario into records (:mod:`omms.sim.pack`) stand above this package and are never
 imported here, so editing a default never recompiles a kernel.
 
 Records (:mod:`omms.kernels.records`) are ``typing.NamedTuple`` classes: numba

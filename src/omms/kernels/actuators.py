@@ -2,7 +2,7 @@
 
 The paper's simulation applies whatever the laws ask for. A real OMMS runs its
 motors from 24 V (Section 4.3), and its joints can give only so much torque
-(omms.actuators.ActuatorSpec).
+(omms.model.actuators.ActuatorSpec).
 """
 from __future__ import annotations
 

@@ -5,7 +5,7 @@ platform frame P, about vertical axes through the arm base, which sits at the
 platform centre C.  ``p_PE`` is the position of the end-effector E in P (m) and
 ``phi_PE = theta1 + theta2 + theta3`` the direction of link 3 in P (rad).
 
-Two dynamics variants exist (``dynamics`` of :class:`omms.params.ArmParams`):
+Two dynamics variants exist (``dynamics`` of :class:`omms.model.params.ArmParams`):
 
 ``derived``
     Lagrange's equations for point masses at the link centres (assumption 2);

@@ -13,7 +13,7 @@ State   X_C, Y_C, Phi_C (q_WC)       m, m, rad (W)
         dX_C, dY_C, dPhi_C (in W)    m/s, m/s, rad/s
         dtheta1..3                   rad/s
         wheel1..3                    rad (Eq. 6 integrated, or the slipping wheels of
-                                     omms.wheels; read by the encoders only)
+                                     omms.model.wheels; read by the encoders only)
 Input   u                            V, wheel motor voltages (Eq. 11)
         tau                          N m, joint torques (Eq. 18)
         n_M, n_A                     1, friction samples held over the period
@@ -69,7 +69,7 @@ def ou_filter(xi, a: float, g: float, out):
     ``out[0] = xi[0]`` and ``out[k] = a out[k-1] + g xi[k]`` for ``(n, m)`` arrays of
     unit normal draws ``xi`` (``a = exp(-T / tau)``, ``g = sqrt(1 - a^2)``: a process of
     unit variance sampled every ``T``). Compiled, it is the same arithmetic as the
-    numpy recursion it replaces (omms.disturbance.draw_friction_samples), bit for bit,
+    numpy recursion it replaces (omms.model.disturbance.draw_friction_samples), bit for bit,
     in a thousandth of its time.
     """
     n, m = xi.shape
@@ -95,7 +95,7 @@ def _coulomb3(f_max: float, v, v_slip: float):
 
 @kernel
 def _slip3(c: float, f_max: float, v, v_slip: float, b: float, q: float, n):
-    """The ``slip`` model's force (omms.disturbance) for 3-tuples ``v`` (m/s) and ``n``, N."""
+    """The ``slip`` model's force (omms.model.disturbance) for 3-tuples ``v`` (m/s) and ``n``, N."""
     return (_clip(c * f_max * math.tanh(v[0] / v_slip) + b * v[0] + q * f_max * n[0], f_max),
             _clip(c * f_max * math.tanh(v[1] / v_slip) + b * v[1] + q * f_max * n[1], f_max),
             _clip(c * f_max * math.tanh(v[2] / v_slip) + b * v[2] + q * f_max * n[2], f_max))
@@ -168,7 +168,7 @@ def _slip_rate(v: float, a: float, F: float, k: float, kappa: float, radius: flo
 
 @kernel
 def slip_wheel_rates(x, S, C, dq, u, fM, p):
-    """Wheel angle rates (rad/s) of wheels that slip (omms.wheels; ``p.wheels.on``).
+    """Wheel angle rates (rad/s) of wheels that slip (omms.model.wheels; ``p.wheels.on``).
 
     ``S, C`` from omms.kernels.platform.wheel_directions at the heading, ``dq`` the platform
     velocity (W), ``u`` the Input (its voltages, V), ``fM`` the drive-direction friction
@@ -198,7 +198,7 @@ def rhs(t: float, x, u, p):
     ``p.robot.coupled`` (``robot.coupled``): then they act on each other as in
     omms.kernels.coupling, with Table 1's m and I the platform's and the arm's masses
     on top. The wheel angles turn at Eq. 6's speeds, or, with ``p.wheels.on``, as wheels
-    that slip (:func:`slip_wheel_rates`, omms.wheels); the motion does not depend on them.
+    that slip (:func:`slip_wheel_rates`, omms.model.wheels); the motion does not depend on them.
     Scalar code: the heading's sines and cosines are computed once for friction,
     dynamics and wheel speeds.
     """

@@ -6,7 +6,7 @@ its unit; declarations only, no logic.)
 Each record is a ``typing.NamedTuple``. Numba passes them by value and reads
 their fields by name, so the hot path has no index constants. A record's
 vector fields are tuples of floats (3-vectors, or a row-major 9-tuple for a
-3x3 matrix); options are integer enums. :mod:`omms.pack` builds the records
+3x3 matrix); options are integer enums. :mod:`omms.sim.pack` builds the records
 of a run from its scenario, with every number a float where a float is
 declared (numba would otherwise compile a second version for ints).
 
@@ -38,7 +38,7 @@ __all__ = ["Friction", "Kind", "DisturbanceMode", "ThetaDDd", "QddRef", "OmegaDo
 
 
 class Friction(enum.IntEnum):
-    """Friction model of Eq. 14 (omms.disturbance)."""
+    """Friction model of Eq. 14 (omms.model.disturbance)."""
     NONE = 0
     RANDOM = 1
     BINARY = 2
@@ -50,7 +50,7 @@ class Friction(enum.IntEnum):
 class Kind(enum.IntEnum):
     """The built-in control law."""
     PAPER = 0    # KC + ISMC + DSMC (Section 3)
-    PID = 1      # the PID baseline on the slave loops (omms.controllers.PIDGains)
+    PID = 1      # the PID baseline on the slave loops (omms.model.controllers.PIDGains)
 
 
 class DisturbanceMode(enum.IntEnum):
@@ -140,7 +140,7 @@ class Input(NamedTuple):
     """Input of the analytic plant, held over an integration step."""
     u: tuple          # V, wheel motor voltages (Eq. 11)
     tau: tuple        # N m, joint torques (Eq. 18)
-    n_M: tuple        # 1, friction samples for f_M1..3 (omms.disturbance)
+    n_M: tuple        # 1, friction samples for f_M1..3 (omms.model.disturbance)
     n_A: tuple        # 1, friction samples for f_A1..3
 
 
@@ -164,7 +164,7 @@ class Robot(NamedTuple):
 
 
 class Disturbance(NamedTuple):
-    """Disturbances acting on the true plant (Section 5.1, omms.disturbance)."""
+    """Disturbances acting on the true plant (Section 5.1, omms.model.disturbance)."""
     friction: int         # Friction
     fM_max: float         # N
     fA_max: float         # N
@@ -178,7 +178,7 @@ class Disturbance(NamedTuple):
 
 
 class WheelSlip(NamedTuple):
-    """How the true wheels roll on the floor (omms.wheels): with ``on`` false, Eq. 6."""
+    """How the true wheels roll on the floor (omms.model.wheels): with ``on`` false, Eq. 6."""
     on: bool              # the wheels slip (else the wheel angles integrate Eq. 6 exactly)
     radius: tuple         # m, each wheel's mean rolling radius
     ripple: float         # 1, relative amplitude of the roller-pitch ripple of the radius
@@ -224,7 +224,7 @@ class Measurement(NamedTuple):
 
 
 class Reference(NamedTuple):
-    """The reference point R at a sample (omms.path.Path.reference), in W."""
+    """The reference point R at a sample (omms.model.path.Path.reference), in W."""
     q_R: tuple          # m, m, rad
     V_R: tuple          # m/s, m/s, rad/s
     A_R: tuple          # m/s^2, m/s^2, rad/s^2
@@ -266,7 +266,7 @@ class Kinematics(NamedTuple):
 
 
 class Gains(NamedTuple):
-    """Controller gains (omms.controllers.Gains, PIDGains), SI."""
+    """Controller gains (omms.model.controllers.Gains, PIDGains), SI."""
     K: tuple            # 1/s, Eq. 21
     Kv: tuple           # 1/s, Eq. 25
     k: tuple            # 1/s, Eq. 37
@@ -282,7 +282,7 @@ class Gains(NamedTuple):
 
 
 class Options(NamedTuple):
-    """Controller options as integer enums (omms.controllers.ControllerSpec)."""
+    """Controller options as integer enums (omms.model.controllers.ControllerSpec)."""
     kind: int           # Kind
     disturbance: int    # DisturbanceMode
     theta_dd_d: int     # ThetaDDd
@@ -448,7 +448,7 @@ class SensorState(NamedTuple):
 
 
 class SlaveParams(NamedTuple):
-    """The slave servo loops of Section 4.4 (omms.hierarchy.HierarchySpec)."""
+    """The slave servo loops of Section 4.4 (omms.model.hierarchy.HierarchySpec)."""
     on: bool
     steps: int            # slave samples per master period
     ramp: bool            # set-points ramp between master ticks
@@ -469,7 +469,7 @@ class SlaveState(NamedTuple):
 
 
 class Limits(NamedTuple):
-    """Actuator limits (omms.actuators.ActuatorSpec); 0 means none."""
+    """Actuator limits (omms.model.actuators.ActuatorSpec); 0 means none."""
     u_max: float          # V
     tau_max: tuple        # N m
     delay: bool           # one sample of computation delay
@@ -608,7 +608,7 @@ def _three(fmt: str, unit: str) -> dict:
 
 
 #: The unit of each column of :data:`COLUMNS`, SI (from the field comments above; "" for a
-#: count). Machine-readable for omms.simulation.SimulationResult.units, to_pandas and the
+#: count). Machine-readable for omms.sim.simulation.SimulationResult.units, to_pandas and the
 #: Parquet file's metadata.
 COLUMN_UNITS = {
     # TruthRow

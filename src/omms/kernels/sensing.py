@@ -5,7 +5,7 @@ hardware sensors the measurement is built as the robot of Section 4 could:
 
 * joint angles: the joint encoders (omms.kernels.adc; 500 lines x4 x 144:1),
   counted from power-up, plus an absolute offset from the potentiometers,
-  averaged at power-up (omms.pack);
+  averaged at power-up (omms.sim.pack);
 * joint rates: the rate estimator (omms.kernels.estimation) on those angles;
 * platform velocity: the wheel encoders through the rate estimator and Eq. 7,
   rotated into W with the estimated heading;
@@ -33,8 +33,7 @@ from .estimation import odometry_step, rate_estimator_step
 from .plant import dq_WC, dtheta, q_WC, theta
 from .platform import platform_velocity, wheel_directions
 from .records import Readings, SensorState
-from .touch import (codes, contact, eq47_compensated, guide_nearest, guide_point, lifted_codes,
-                    valid, values)
+from .touch import codes, contact, eq47_compensated, guide_nearest, guide_point, lifted_codes, valid, values
 
 __all__ = ["raw_readings", "encoder_angles", "process", "measure", "touch_correction"]
 

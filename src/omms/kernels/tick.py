@@ -35,8 +35,7 @@ from .laws.kinematic import DET_J_MIN
 from .linalg3 import row3
 from .plant import arm_disturbance, disturbance_vector
 from .platform import wheel_directions, wheel_speeds
-from .records import (ActuationRow, Applied, DisturbanceMode, LoopState, Measurement,
-                      MeasuredRow, Reference, Status, TruthRow)
+from .records import ActuationRow, Applied, DisturbanceMode, LoopState, Measurement, MeasuredRow, Reference, Status, TruthRow
 from .sensing import measure, process
 from .slaves import begin
 

@@ -68,7 +68,7 @@ def guide_point(table: np.ndarray, s: float):
     -------
     X, Y, heading, kappa : float
         Point (m, m) and tangent direction (rad) in W, curvature (1/m, + = left).
-        Equals :meth:`omms.path.Path.at_arclength` on ``[0, length)``; outside it
+        Equals :meth:`omms.model.path.Path.at_arclength` on ``[0, length)``; outside it
         the curve continues straight along the end tangents (``kappa = 0``).
     """
     n = table.shape[0] - 1

@@ -24,8 +24,7 @@ import numpy as np
 from ..config import ConfigError, count, finite, nonnegative, param, positive
 from ..kernels.endeffector import wrap_angle
 from ..kernels.records import TouchParams
-from ..kernels.touch import (GUIDE_EXTENSION, contact, eq47, eq47_compensated, guide_point,
-                             readings)
+from ..kernels.touch import GUIDE_EXTENSION, contact, eq47, eq47_compensated, guide_point, readings
 from .joints import adc_channel
 
 __all__ = ["TouchSensorSpec", "GUIDE_EXTENSION", "WAVE_PIECES", "guide_table", "offset_table",
@@ -145,7 +144,7 @@ class TouchSensorSpec:
 
 
 def guide_table(path) -> np.ndarray:
-    """Plain-array table ``(n + 1, 5)`` of an :class:`omms.path.Path` (see module doc).
+    """Plain-array table ``(n + 1, 5)`` of an :class:`omms.model.path.Path` (see module doc).
 
     Row ``i < n`` is segment i's start ``[s0, X0, Y0, heading0, kappa]`` (m, m, m,
     rad, 1/m, in W); row ``n`` is the end pose with ``kappa = 0`` (the straight

@@ -2,7 +2,7 @@
 
 Two measures, both over the times the two runs cover:
 
-* **Section 5.2's bounds** (omms.experiment.PAPER_BOUNDS): the paper's experiment stayed
+* **Section 5.2's bounds** (omms.sim.experiment.PAPER_BOUNDS): the paper's experiment stayed
   within +-X of its simulation (e1 0.7 mm, ..., theta3 1.8 deg); here max |real-time -
   offline| of each signal against the same X;
 * **the margin of issue 10**: max |e_i| after ``after`` s (10 s) of each run, which should
@@ -23,8 +23,8 @@ import math
 
 import numpy as np
 
-from ..experiment import PAPER_BOUNDS
-from ..simulation import SimulationResult, simulate
+from ..sim.experiment import PAPER_BOUNDS
+from ..sim.simulation import SimulationResult, simulate
 
 __all__ = ["MARGIN", "FLOORS", "offline", "equality", "agreement", "agreement_markdown"]
 

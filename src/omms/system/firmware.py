@@ -12,7 +12,7 @@ folder named by a hash of the sources, the flags and the compiler's ``--version`
 * :func:`posix_shell` builds ``omms_slave_posix``, the bench harness that runs one slave on
   a serial device (``firmware/slave_posix.c``);
 * :func:`slave_config` gives the configuration of a slave from a run's
-  :class:`~omms.kernels.records.Servo` (what :mod:`omms.pack` builds), channel by channel.
+  :class:`~omms.kernels.records.Servo` (what :mod:`omms.sim.pack` builds), channel by channel.
 
 The flags are :data:`FLAGS`; ``-ffp-contract=off`` keeps the compiler from fusing
 multiplies and adds, so that the servo gives the bits of omms.kernels.slaves.servo's
@@ -30,10 +30,10 @@ import os
 import shlex
 import shutil
 import subprocess
-import tempfile
 from pathlib import Path
 
 from ..config import ConfigError
+from ..io.atomic import replacing
 
 __all__ = ["SOURCES", "FLAGS", "LIBRARY", "POSIX_SHELL", "source_dir", "compiler", "cache_dir",
            "build_dir", "library", "posix_shell", "crc16", "slave_config", "CSlave",
@@ -108,11 +108,11 @@ def _build(name: str, sources: tuple, extra: tuple) -> Path:
         return out
     out.parent.mkdir(parents=True, exist_ok=True)
     cmd = compiler()
-    fd, tmp = tempfile.mkstemp(prefix=name + ".", suffix=".tmp", dir=out.parent)
-    os.close(fd)
     srcs = [str(source_dir() / s) for s in sources]
-    args = cmd + list(FLAGS) + list(extra) + ["-o", tmp] + srcs + ["-lm"]
-    try:
+    # Built under another name, renamed when whole (omms.io.atomic.replacing): concurrent
+    # builds leave one complete file.
+    with replacing(str(out), tag="build") as tmp:
+        args = cmd + list(FLAGS) + list(extra) + ["-o", tmp] + srcs + ["-lm"]
         try:
             p = subprocess.run(args, capture_output=True, text=True, timeout=300)
         except OSError as exc:
@@ -121,10 +121,6 @@ def _build(name: str, sources: tuple, extra: tuple) -> Path:
             raise ConfigError("firmware", f"{' '.join(cmd)} could not build {name}: "
                                           f"{_first_error(p.stderr + p.stdout)}")
         os.chmod(tmp, 0o755)
-        os.replace(tmp, out)          # atomic: concurrent builds leave one complete file
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return out
 
 
@@ -228,7 +224,7 @@ def slave_config(servo, channel: int, address: int | None = None,
 
     Channels 0-2 are wheels 1-3 (addresses 0x01-0x03), 3-5 joints 1-3 (0x04-0x06), as in
     docs/protocol.md. Gains, encoder resolution, limit, period and ramp come from ``servo``
-    (omms.pack.servo_record); the watchdog is the firmware's own (s).
+    (omms.sim.pack.servo_record); the watchdog is the firmware's own (s).
     """
     if not 0 <= channel <= 5:
         raise ConfigError("firmware.channel", f"{channel} is not a channel 0..5")

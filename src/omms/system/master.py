@@ -8,7 +8,7 @@ board's ADC codes (SENSOR_REPORT). Each tick (docs/protocol.md, "A tick") it
    and the board for its report, one request outstanding per link, until the reply window;
 2. computes **the same control tick as omms.simulate** (omms.kernels.tick.master_tick:
    the sensors' processing, the measurement record, the law, the singularity and finite
-   checks) and applies the same loss-of-tracking rule (omms.simulation.LostWatch) to the
+   checks) and applies the same loss-of-tracking rule (omms.sim.simulation.LostWatch) to the
    errors it measures;
 3. sends each slave its set-point (the wheels' computed from the platform's through Eq. 6
    at the measured heading, omms.kernels.slaves.motor_setpoints) and waits for its ACK,
@@ -29,10 +29,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import engine, laws as laws_mod, pack, plants
+from ..model.kinds import Plant
+from .. import engine, laws as laws_mod
+from ..sim import pack, plants
 from ..kernels.records import Applied, Estimator, Readings, SensorState, Status
 from ..sensors import calibration
-from ..simulation import LostWatch
+from ..sim.simulation import LostWatch
 from . import protocol as pr
 from .counts import EncoderTrack
 from .link import LinkLost
@@ -352,7 +354,7 @@ class Master:
         (omms.system.robot.slave_configs): a difference is an event, not a stop."""
         from .robot import samples_per_tick, slave_configs
         sv = self.run.servo
-        dt = self.T / samples_per_tick(self.s, self.s.plant == "mujoco")
+        dt = self.T / samples_per_tick(self.s, self.s.plant == Plant.MUJOCO)
         for want in slave_configs(sv, dt, self.T):
             a = want["address"]
             got = self.devices.get(a, {}).get("config")

@@ -37,12 +37,13 @@ import time
 
 import numpy as np
 
+from ..model.kinds import Plant
 from .. import engine
 from ..config import ConfigError
 from ..kernels.records import COLUMNS, Command, PaperLog, State, Status
 from ..laws import NAN_LOG
 from ..scenario import dumps
-from ..simulation import SimulationResult, run_steps
+from ..sim.simulation import SimulationResult, run_steps
 from . import protocol as pr
 from .agreement import agreement, agreement_markdown, offline
 from .clock import LockstepClock, WallClock, realtime_end, realtime_setup
@@ -56,7 +57,7 @@ __all__ = ["ROBOTS", "CLOCKS", "WIRES", "check", "preflight", "budget", "budget_
            "timing_json", "exit_code"]
 
 #: ``--robot``: the plant the robot process runs.
-ROBOTS = {"sim": "analytic", "twin": "mujoco"}
+ROBOTS = {"sim": Plant.ANALYTIC.value, "twin": Plant.MUJOCO.value}
 CLOCKS = ("lockstep", "wall")
 WIRES = (IDEAL, BYTES)
 #: Signals the master takes as a request to stop, and the exit codes they end with.
@@ -80,7 +81,7 @@ def check(scenario) -> None:
         raise ConfigError("sensors.tape.on", "the sensor link (docs/protocol.md) does not "
                           "carry the tape's reading yet: run it with omms run")
     from .robot import samples_per_tick
-    twin = scenario.plant == "mujoco"
+    twin = scenario.plant == Plant.MUJOCO
     per_tick = samples_per_tick(scenario, twin)
     T_ns = int(round(scenario.sim.dt_control * 1e9))
     if T_ns % per_tick:
@@ -527,7 +528,7 @@ def timing_json(master: Master, rlog: dict | None, speed: float, faults, clock: 
 
 def _master_only(result: SimulationResult, out: str, master: Master) -> dict:
     """The run folder of a master alone (``--bus``): its own log, the true errors unknown."""
-    from .. import outdir
+    from ..io import outdir
     from ..report import json_text
     result.to_csv(os.path.join(out, "timeseries.csv"))
     meas = {}

@@ -48,7 +48,8 @@ import time
 
 import numpy as np
 
-from .. import engine, pack, plants
+from .. import engine
+from ..sim import pack, plants
 from ..kernels import adc
 from ..kernels.records import Command, Input
 from ..scenario import load
@@ -206,7 +207,7 @@ class Robot:
         self.run = run
         self.sensing = run.sensing
         self.true = run.plant.robot
-        # The same draws as the simulation's (omms.pack.sensing_records): the same offset.
+        # The same draws as the simulation's (omms.sim.pack.sensing_records): the same offset.
         self.pot_codes = pack.startup_pot_codes(s, x0, np.random.default_rng([s.seed, 1]))
         self.pot_rng = np.random.default_rng([s.seed, 3])
         self.twin = backend.open(s, x0)
@@ -625,7 +626,7 @@ class Robot:
 def slave_configs(servo, dt: float, T: float) -> list[dict]:
     """The six slaves' configurations (omms.system.firmware.CSlave keywords).
 
-    ``servo`` is the run's Servo record (omms.pack.servo_record), ``dt`` the slaves' period
+    ``servo`` is the run's Servo record (omms.sim.pack.servo_record), ``dt`` the slaves' period
     (s) and ``T`` the master's. Without the hierarchy the slaves pass the master's command
     through (``kp = ki = 0``: the paper's single-rate loop, the command held over the
     period). The watchdog is five master periods (docs/protocol.md).

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import ConfigError, nonnegative, one_of, param, positive
-from ..params import RobotParams
+from ..model.params import RobotParams
 
 __all__ = ["TwinSpec", "build_mjcf", "mass_budget", "rolling_radius_profile", "profile_slope",
            "cogging_torque", "ROLLERS6", "ROLLERS6_OVERRIDES", "WHEEL_JOINTS", "ARM_JOINTS"]
@@ -199,7 +199,7 @@ def build_mjcf(robot: RobotParams, spec: TwinSpec = TwinSpec(), start=(0.0, 0.0,
     platform to the world (for checks of the arm alone). ``path_points`` (n x 2, m),
     if given, are drawn on the floor as a visual-only line (for animations).
     ``voltage_limit`` (V) and ``joint_torque_limit`` (N m) are the actuators' control
-    ranges (the loop clips its commands first, omms.actuators). ``arm_locked`` holds each
+    ranges (the loop clips its commands first, omms.model.actuators). ``arm_locked`` holds each
     arm joint at ``theta0`` by an equality constraint, so that the robot is one rigid body,
     as Eq. 12 takes it (for open-loop checks of the platform; the loop never sets it).
 

@@ -10,7 +10,7 @@ through the same kernel as on the analytic plant (omms.kernels.slaves.substep).
 The arm disturbance ``tau_1d(t)`` of the scenario acts on the arm joints. The
 wheel friction is not a formula here: it comes from the contacts, so the time
 series' ``fd`` columns are zero, and "disturbance known" mode can pass on only
-``tau_1d`` (omms.pack.run_records with ``friction=False``).
+``tau_1d`` (omms.sim.pack.run_records with ``friction=False``).
 """
 from __future__ import annotations
 

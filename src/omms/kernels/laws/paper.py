@@ -17,7 +17,7 @@ from .. import coupling, kernel
 from ..arm import coriolis, gravity, joint_trig, mass_matrix
 from ..linalg3 import add3, div3, scale3, sub3
 from ..platform import wheel_directions
-from ..records import (Command, DisturbanceMode, PaperLog, PaperState, Setpoints, ThetaDDd)
+from ..records import Command, DisturbanceMode, PaperLog, PaperState, Setpoints, ThetaDDd
 from . import dsmc, ismc, observer
 from .kinematic import desired_rates
 
