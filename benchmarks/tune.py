@@ -23,7 +23,7 @@ import tempfile
 import time
 
 from omms import scenario as sc
-from omms.simulation import simulate
+from omms.sim.simulation import simulate
 from omms.tune import Objective, tune
 
 #: A two-gain search of the paper's law: the platform's sliding gains.

@@ -11,7 +11,8 @@ error, true and as the controller measured it (e*_meas), with the paper's bounds
 import sys
 
 import omms
-from omms import experiment, scenario as sc
+from omms.sim import experiment
+from omms import scenario as sc
 
 from common import duration
 
@@ -20,7 +21,7 @@ DURATION = duration(0.0)    # s per run; 0: the whole path
 name = sys.argv[1] if len(sys.argv) > 1 else "realistic_ideal_calibration"
 seeds = int(sys.argv[2]) if len(sys.argv) > 2 else 3
 POTS = ["sensors.joint.linearity=0.0025", "sensors.calibration.pot_offset_sd_deg=1.0"]
-#: The slip of examples/realistic_slip.toml (omms.wheels): the odometry drifts.
+#: The slip of examples/realistic_slip.toml (omms.model.wheels): the odometry drifts.
 SLIP = ["robot.wheels.radius_error=0.0015", "robot.wheels.radius_error_sd=0.001",
         "robot.wheels.ripple=0.0014", "robot.wheels.rollers=6", "robot.wheels.creep=0.0667",
         "robot.wheels.axial_creep_sd=0.002"]

@@ -10,7 +10,7 @@ import itertools
 import numpy as np
 
 import omms
-from omms.disturbance import FRICTION_MODELS
+from omms.model.disturbance import FRICTION_MODELS
 
 from common import duration
 

@@ -21,7 +21,7 @@ import sys
 import numpy as np
 
 import omms
-from omms import simulation
+from omms.sim import simulation
 
 from common import duration as duration_option
 

@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 
 import omms
-from omms import simulation
+from omms.sim import simulation
 from omms.kernels.platform import wheel_directions, wheel_matrix
 from omms.kernels.records import COLUMNS
 from omms.twin.model import TwinSpec, build_mjcf
