@@ -64,12 +64,12 @@ def first_call(cache_dir: str | None) -> float:
 
 def python_law(duration: float | None) -> dict:
     """Wall time (s) of the paper path with a Python law: examples/pd_law.py and PaperLaw."""
-    from omms import laws
+    from omms.sim import laws
     root = os.path.dirname(HERE)
     out = {}
     s = sc.load("paper", [f"controller.law={os.path.join(root, 'examples', 'pd_law.py')}:PDLaw"])
     for key, scen, law in (("pd_law.py:PDLaw", s, None),
-                           ("omms.laws.PaperLaw", sc.load("paper"), laws.PaperLaw())):
+                           ("omms.sim.laws.PaperLaw", sc.load("paper"), laws.PaperLaw())):
         omms.simulate(scen, duration=1.0, law=law)      # warm-up (compiles the Python path)
         t0 = time.perf_counter()
         r = omms.simulate(scen, duration=duration, law=law)

@@ -177,7 +177,7 @@ def test_corrected_rerun_after_a_refused_batch(tmp_path, capsys):
 
 
 PICKY = """
-from omms.laws import PaperLaw
+from omms.sim.laws import PaperLaw
 
 class Picky(PaperLaw):
     def reset(self, model, dt):
@@ -235,7 +235,7 @@ def test_a_failed_first_row_then_completed_rows_widen_the_table(tmp_path):
 
 KILLER = """
 import os, signal
-from omms.laws import PaperLaw
+from omms.sim.laws import PaperLaw
 
 class Killer(PaperLaw):
     def reset(self, model, dt):

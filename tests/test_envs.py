@@ -6,7 +6,8 @@ gymnasium = pytest.importorskip("gymnasium")
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 import omms  # noqa: E402,F401  (registers the environments)
-from omms import laws, scenario as sc  # noqa: E402
+from omms.sim import laws
+from omms import scenario as sc  # noqa: E402
 
 
 def test_registered_on_import_and_passes_the_checker():

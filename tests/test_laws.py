@@ -1,4 +1,4 @@
-"""Python control laws on the loop (omms.laws): the contract, the built-ins through it, bad laws."""
+"""Python control laws on the loop (omms.sim.laws): the contract, the built-ins through it, bad laws."""
 import math
 import os
 import textwrap
@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import omms
-from omms import laws, scenario as sc
+from omms.sim import laws
+from omms import scenario as sc
 from omms.cli import main
 from omms.config import ConfigError
 
@@ -230,5 +231,5 @@ def test_with_the_slaves_a_law_must_give_set_points(tmp_path):
 
         def step(self, t, y, ref):
             return (0.0,) * 6
-    with pytest.raises(ConfigError, match="must return an omms.laws.SlaveCommand"):
+    with pytest.raises(ConfigError, match="must return an omms.sim.laws.SlaveCommand"):
         omms.simulate(sc.load("realistic"), duration=0.1, law=OnlyCommand())

@@ -250,7 +250,7 @@ def test_lost_tracking_stops_the_run_on_the_measured_errors(tmp_path):
 def test_a_python_law_runs_on_the_control_system(tmp_path):
     law = os.path.join(os.path.dirname(__file__), "..", "examples", "pd_law.py")
     # PDLaw commands (tau, u); with the hierarchy a law also gives the slaves' set-points
-    # (omms.laws.SlaveCommand), so here the slaves pass its command through.
+    # (omms.sim.laws.SlaveCommand), so here the slaves pass its command through.
     p, out = _cli(tmp_path, "--set", f"controller.law={os.path.abspath(law)}:PDLaw",
                   "--set", "hierarchy.enabled=false", duration="1.5", compare=True)
     assert p.returncode == 0, p.stderr

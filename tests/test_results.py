@@ -145,7 +145,7 @@ def test_a_seed_sweep_that_draws_nothing_that_matters_says_so_once(tmp_path):
 def test_cli_batch_keeps_its_exit_status_and_summarises_a_failed_run(tmp_path, capsys):
     from omms.cli import main
     law = tmp_path / "law.py"
-    law.write_text("from omms.laws import PaperLaw\n\nclass Picky(PaperLaw):\n"
+    law.write_text("from omms.sim.laws import PaperLaw\n\nclass Picky(PaperLaw):\n"
                    "    def reset(self, model, dt):\n"
                    "        if model.controller.gains.Q[0] > 20:\n"
                    "            raise RuntimeError('Q too high')\n"

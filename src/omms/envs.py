@@ -4,17 +4,17 @@
 analytic plant, ``"omms/PaperTwin-v0"`` on the MuJoCo twin (``experiment``); both
 are registered on ``import omms`` when ``gymnasium`` is installed (the ``gym``
 extra). The agent stands where the control law stands: in the loop's law slot
-(omms.laws), with the same sensors, actuators, slaves and plant as ``omms run``.
+(omms.sim.laws), with the same sensors, actuators, slaves and plant as ``omms run``.
 
 ======================  ========  =========================================================
                         shape     content (Type (Unit))
 ======================  ========  =========================================================
-observation             (21,)     float64: the measurement a law gets (omms.laws), then the
+observation             (21,)     float64: the measurement a law gets (omms.sim.laws), then the
                                   reference: q_WC (m, m, rad), dq_WC (m/s, m/s, rad/s),
                                   theta (rad), dtheta (rad/s), q_R (m, m, rad),
                                   V_R (m/s, m/s, rad/s), A_R (m/s^2, m/s^2, rad/s^2); W frame
 action                  (6,)      float64: tau1..tau3 (N m), then u1..u3 (V), the order
-                                  of a law's command (omms.laws), bounded by the
+                                  of a law's command (omms.sim.laws), bounded by the
                                   scenario's actuator limits (or +-15.4 N m and +-100 V
                                   where it sets none); the actuators clip as always
 reward                  scalar    ``1 / (1 + d_o + d_p)`` in (0, 1] with
@@ -45,7 +45,7 @@ from . import engine
 from .sim import pack, plants
 from .model.actuators import joint_torque_limit
 from .kernels.records import COLUMNS, Command, Setpoints, Status
-from .laws import NAN_LOG
+from .sim.laws import NAN_LOG
 from .scenario import apply_overrides, load
 from .sim.simulation import run_steps, status_message
 

@@ -1,7 +1,7 @@
 """The controller's settings: which law, its gains and options (the specs of Section 3).
 
 The laws themselves are kernels (omms.kernels.laws); a user's own law is a Python
-class (omms.laws, docs/controllers.md) named by ``law``.
+class (omms.sim.laws, docs/controllers.md) named by ``law``.
 """
 from __future__ import annotations
 

@@ -6,7 +6,7 @@ Each control step k at ``t_k = k T`` is one tick of omms.kernels.tick (measure,
 law, slaves, actuators, one row of the time series) and then the plant over
 ``[t_k, t_k + T)`` with the command held: the analytic plant (RK4, inside the
 compiled loop) or the MuJoCo twin (omms.sim.plants). The law is the built-in the
-scenario names or a Python law (omms.laws), in the same loop.
+scenario names or a Python law (omms.sim.laws), in the same loop.
 
 A non-finite state or command, or a singular arm Jacobian, stops the run with a
 message in ``result.status``; what was computed up to then is kept. So does a loss of
@@ -23,7 +23,8 @@ from typing import Callable
 
 import numpy as np
 
-from .. import engine, laws
+from .. import engine
+from . import laws
 from . import pack, plants
 from ..config import ConfigError
 from ..kernels.records import COLUMNS, Status
@@ -189,7 +190,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     duration : float, optional
         Overrides ``scenario.sim.duration`` (s); by default the path's duration.
     law : object, optional
-        A control law following omms.laws' contract (``reset``, ``step``), in place of
+        A control law following omms.sim.laws' contract (``reset``, ``step``), in place of
         the scenario's: by default ``controller.law`` if set, else the built-in
         ``controller.kind``.
     stop : callable, optional

@@ -30,7 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.kinds import Plant
-from .. import engine, laws as laws_mod
+from .. import engine
+from ..sim import laws as laws_mod
 from ..sim import pack, plants
 from ..kernels.records import Applied, Estimator, Readings, SensorState, Status
 from ..sensors import calibration
@@ -105,7 +106,7 @@ class Master:
     duration : float
         Simulated seconds to run (``n = duration / dt_control`` ticks after tick 0).
     law : object, optional
-        A Python law (omms.laws) instead of the scenario's built-in.
+        A Python law (omms.sim.laws) instead of the scenario's built-in.
     faults : FaultSpec, optional
         The master's own faults (``master_stall``).
     timing : Timing

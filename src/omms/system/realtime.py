@@ -41,7 +41,7 @@ from ..model.kinds import Plant
 from .. import engine
 from ..config import ConfigError
 from ..kernels.records import COLUMNS, Command, PaperLog, State, Status
-from ..laws import NAN_LOG
+from ..sim.laws import NAN_LOG
 from ..scenario import dumps
 from ..sim.simulation import SimulationResult, run_steps
 from . import protocol as pr
@@ -204,7 +204,7 @@ def run_realtime(scenario, out: str, duration: float | None = None, speed: float
     robot : {"sim", "twin"}
         The robot process's plant: the analytic plant or the MuJoCo twin.
     law : object, optional
-        A Python law (omms.laws) for the master.
+        A Python law (omms.sim.laws) for the master.
     progress : callable, optional
         ``progress(master, k)`` after each tick.
     compare : bool
@@ -223,7 +223,7 @@ def run_realtime(scenario, out: str, duration: float | None = None, speed: float
     scenario, fspec, line_baud = preflight(scenario, clock, wire, baud, speed, robot, bus,
                                            sensors, faults, timing)
     if law is None and scenario.controller.law:
-        from .. import laws
+        from ..sim import laws
         law = laws.load(scenario.controller.law)
     n = run_steps(scenario, duration)
     duration = n * scenario.sim.dt_control

@@ -33,11 +33,11 @@ import os
 import sys
 from typing import NamedTuple, Protocol
 
-from . import engine
-from .config import ConfigError
-from .model.controllers import ControllerSpec
-from .kernels.records import Command, Controller, Measurement, PaperLog, Reference, Robot, Setpoints
-from .sim.pack import gains_record, initial_law_state, options_record
+from .. import engine
+from ..config import ConfigError
+from ..model.controllers import ControllerSpec
+from ..kernels.records import Command, Controller, Measurement, PaperLog, Reference, Robot, Setpoints
+from .pack import gains_record, initial_law_state, options_record
 
 __all__ = ["Law", "Model", "Command", "SlaveCommand", "Setpoints", "Measurement", "Reference",
            "PaperLog", "LawError", "PaperLaw", "PIDLaw", "load", "LawSlot"]
@@ -198,7 +198,7 @@ class LawSlot:
                                   _three(sp.ddq_WC, who, "ddq_WC", t))
         elif self.slaves:
             raise LawError(f"with hierarchy.enabled {who}.step must return an "
-                           "omms.laws.SlaveCommand (feed-forward and set-points)")
+                           "omms.sim.laws.SlaveCommand (feed-forward and set-points)")
         else:
             cmd = _six(out, who, t)
             setpoints = Setpoints(_NAN3, _NAN3, _NAN3, _NAN3)
