@@ -5,12 +5,24 @@ import pytest
 gymnasium = pytest.importorskip("gymnasium")
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
-import omms  # noqa: E402,F401  (registers the environments)
-from omms.sim import laws
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+import omms.envs  # noqa: E402,F401  (asking for the environments registers them)
 from omms import scenario as sc  # noqa: E402
+from omms.sim import laws  # noqa: E402
 
 
-def test_registered_on_import_and_passes_the_checker():
+def test_import_omms_registers_nothing_and_make_finds_them_by_module():
+    code = ("import gymnasium, omms; assert 'omms/Paper-v0' not in gymnasium.registry; "
+            "env = gymnasium.make('omms.envs:omms/Paper-v0', duration=0.1); "
+            "print(env.unwrapped.__class__.__name__)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "OMMSEnv"
+
+
+def test_registered_when_asked_for_and_passes_the_checker():
     env = gymnasium.make("omms/Paper-v0", duration=1.0)
     check_env(env.unwrapped, skip_render_check=True)
     assert env.observation_space.shape == (21,) and env.action_space.shape == (6,)

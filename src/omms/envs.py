@@ -194,3 +194,8 @@ def register() -> None:
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point="omms.envs:OMMSEnv",
                                kwargs={"scenario": scen})
+
+
+# Importing this module is asking for the environments: they are registered then, not by
+# ``import omms`` (``gymnasium.make("omms.envs:omms/Paper-v0")`` imports it by itself).
+register()
