@@ -80,6 +80,7 @@ def count(lo: int, hi: int, why: str = "") -> Check:
     The upper bound keeps an absurd count from a run that would never end."""
     def check(v: Any) -> str | None:
         return None if lo <= v <= hi else f"must be between {lo} and {hi}{why}"
+    check.range = (lo, hi)  # type: ignore[attr-defined]
     return check
 
 

@@ -20,7 +20,7 @@ import sys
 import textwrap
 import time
 
-from ..model.kinds import Plant
+from ..model.kinds import Plant, RunStatus
 from ..io import outdir
 from ..config import ConfigError
 
@@ -199,7 +199,7 @@ def _cmd_run(args) -> int:
     if args.html:
         _html_report(out)
     print(out)
-    return 0 if summary["status"] == "completed" else 1
+    return 0 if RunStatus.of(summary["status"]) is RunStatus.COMPLETED else 1
 
 
 def _cmd_batch(args) -> int:
@@ -241,7 +241,8 @@ def _cmd_batch(args) -> int:
         say(f"batch stopped: {exc}")
         return 1
     failed = sum(1 for r in rows if r["status"] == "failed")
-    early = sum(1 for r in rows if r["status"] not in ("completed", "failed"))
+    early = sum(1 for r in rows if RunStatus.of(r["status"]) not in (RunStatus.COMPLETED,
+                                                                     RunStatus.FAILED))
     el = time.perf_counter() - t0
     say(f"{len(rows)} runs in {out}/runs.csv ({early} stopped early, {failed} failed); "
         f"{el:.1f} s" + ("; rerun the same command to try the failed ones again"

@@ -21,7 +21,7 @@ platform frame CX0Y0 (Fig. 2a).
 from __future__ import annotations
 
 import enum
-from typing import NamedTuple
+from typing import Annotated, NamedTuple, get_type_hints
 
 __all__ = ["Friction", "Kind", "DisturbanceMode", "ThetaDDd", "QddRef", "OmegaDot", "PhiDotE",
            "Switching", "Method", "Status", "State", "Input", "Robot", "Disturbance",
@@ -32,6 +32,25 @@ __all__ = ["Friction", "Kind", "DisturbanceMode", "ThetaDDd", "QddRef", "OmegaDo
            "Servo", "ServoState", "Limits", "Applied", "LoopState", "Run", "TruthRow",
            "ActuationRow", "MeasuredRow", "ROW_RECORDS", "COLUMNS", "COLUMN_UNITS",
            "enum_names"]
+
+
+# --------------------------------------------------------------------------- units
+
+# The time-series columns' units, declared once, as the row records' field types
+# (``typing.Annotated``: a float, its unit the metadata; numba reads the values, not the
+# annotations). :data:`COLUMN_UNITS` is read from them.
+Sec = Annotated[float, "s"]
+Metre = Annotated[float, "m"]
+Metre2 = Annotated[float, "m^2"]
+Rad = Annotated[float, "rad"]
+MetrePerSec = Annotated[float, "m/s"]
+RadPerSec = Annotated[float, "rad/s"]
+MetrePerSec2 = Annotated[float, "m/s^2"]
+RadPerSec2 = Annotated[float, "rad/s^2"]
+Newton = Annotated[float, "N"]
+NewtonMetre = Annotated[float, "N m"]
+Volt = Annotated[float, "V"]
+Count = Annotated[float, ""]
 
 
 # --------------------------------------------------------------------------- options
@@ -319,37 +338,37 @@ class PaperState(NamedTuple):
 
 class PaperLog(NamedTuple):
     """What the paper's laws computed at a tick (time-series columns; NaN for a user law)."""
-    de4: float          # m/s, posture error rate (Eq. 35), platform frame
-    de5: float          # m/s
-    de6: float          # rad/s
-    ev1: float          # rad/s, joint rate error (Eq. 24)
-    ev2: float
-    ev3: float
-    Sv1: float          # rad/s, integral sliding surface (Eq. 25)
-    Sv2: float
-    Sv3: float
-    S4: float           # m/s, differential sliding surface (Eq. 37)
-    S5: float           # m/s
-    S6: float           # rad/s
-    mu1: float          # rad/s^2, the ISMC's auxiliary input (Eq. 44)
-    mu2: float
-    mu3: float
-    eta1: float         # m/s^2, the DSMC's auxiliary input (Eq. 45), W
-    eta2: float         # m/s^2
-    eta3: float         # rad/s^2
-    dtheta1_d: float    # rad/s, the kinematic controller's joint rates (Eq. 21)
-    dtheta2_d: float
-    dtheta3_d: float
-    ddtheta1_d: float   # rad/s^2, their difference (Eq. 22)
-    ddtheta2_d: float
-    ddtheta3_d: float
-    domega_c: float     # rad/s^2, the d(omega_c)/dt in Delta_1 (Eq. 40)
-    taud_hat1: float    # N m, the tau_1d the laws used (known, estimated or 0)
-    taud_hat2: float
-    taud_hat3: float
-    fd_hat1: float      # N, the f_d the laws used, W
-    fd_hat2: float      # N
-    fd_hat3: float      # N m
+    de4: MetrePerSec          # posture error rate (Eq. 35), platform frame
+    de5: MetrePerSec
+    de6: RadPerSec
+    ev1: RadPerSec            # joint rate error (Eq. 24)
+    ev2: RadPerSec
+    ev3: RadPerSec
+    Sv1: RadPerSec            # integral sliding surface (Eq. 25)
+    Sv2: RadPerSec
+    Sv3: RadPerSec
+    S4: MetrePerSec           # differential sliding surface (Eq. 37)
+    S5: MetrePerSec
+    S6: RadPerSec
+    mu1: RadPerSec2           # the ISMC's auxiliary input (Eq. 44)
+    mu2: RadPerSec2
+    mu3: RadPerSec2
+    eta1: MetrePerSec2        # the DSMC's auxiliary input (Eq. 45), W
+    eta2: MetrePerSec2
+    eta3: RadPerSec2
+    dtheta1_d: RadPerSec      # the kinematic controller's joint rates (Eq. 21)
+    dtheta2_d: RadPerSec
+    dtheta3_d: RadPerSec
+    ddtheta1_d: RadPerSec2    # their difference (Eq. 22)
+    ddtheta2_d: RadPerSec2
+    ddtheta3_d: RadPerSec2
+    domega_c: RadPerSec2      # the d(omega_c)/dt in Delta_1 (Eq. 40)
+    taud_hat1: NewtonMetre    # the tau_1d the laws used (known, estimated or 0)
+    taud_hat2: NewtonMetre
+    taud_hat3: NewtonMetre
+    fd_hat1: Newton           # the f_d the laws used, W
+    fd_hat2: Newton
+    fd_hat3: NewtonMetre
 
 
 # --------------------------------------------------------------------------- sensors
@@ -538,63 +557,63 @@ class Run(NamedTuple):
 
 class TruthRow(NamedTuple):
     """The true robot at a tick (time-series columns)."""
-    t: float            # s
-    X_R: float          # m, the reference, W
-    Y_R: float          # m
-    Phi_R: float        # rad
-    X_E: float          # m, the end-effector, W
-    Y_E: float          # m
-    Phi_E: float        # rad
-    X_C: float          # m, the platform, W
-    Y_C: float          # m
-    Phi_C: float        # rad
-    theta1: float       # rad, joint angles
-    theta2: float
-    theta3: float
-    dX_C: float         # m/s, the platform's velocity, W
-    dY_C: float         # m/s
-    dPhi_C: float       # rad/s
-    dtheta1: float      # rad/s, joint rates
-    dtheta2: float
-    dtheta3: float
-    e1: float           # m, tracking error (Eq. 19), end-effector frame
-    e2: float           # m
-    e3: float           # rad
-    e4: float           # m, posture error (Eq. 34), platform frame
-    e5: float           # m
-    e6: float           # rad
-    vE: float           # m/s, the end-effector's speed
-    w1: float           # rad/s, wheel speeds (Eq. 6)
-    w2: float
-    w3: float
-    fd1: float          # N, the friction disturbance of Eq. 14, W
-    fd2: float          # N
-    fd3: float          # N m
-    taud1: float        # N m, the arm disturbance tau_1d
-    taud2: float
-    taud3: float
+    t: Sec
+    X_R: Metre                # the reference, W
+    Y_R: Metre
+    Phi_R: Rad
+    X_E: Metre                # the end-effector, W
+    Y_E: Metre
+    Phi_E: Rad
+    X_C: Metre                # the platform, W
+    Y_C: Metre
+    Phi_C: Rad
+    theta1: Rad               # joint angles
+    theta2: Rad
+    theta3: Rad
+    dX_C: MetrePerSec         # the platform's velocity, W
+    dY_C: MetrePerSec
+    dPhi_C: RadPerSec
+    dtheta1: RadPerSec        # joint rates
+    dtheta2: RadPerSec
+    dtheta3: RadPerSec
+    e1: Metre                 # tracking error (Eq. 19), end-effector frame
+    e2: Metre
+    e3: Rad
+    e4: Metre                 # posture error (Eq. 34), platform frame
+    e5: Metre
+    e6: Rad
+    vE: MetrePerSec           # the end-effector's speed
+    w1: RadPerSec             # wheel speeds (Eq. 6)
+    w2: RadPerSec
+    w3: RadPerSec
+    fd1: Newton               # the friction disturbance of Eq. 14, W
+    fd2: Newton
+    fd3: NewtonMetre
+    taud1: NewtonMetre        # the arm disturbance tau_1d
+    taud2: NewtonMetre
+    taud3: NewtonMetre
 
 
 class ActuationRow(NamedTuple):
     """The command applied at a tick, after the slaves, the delay and the limits."""
-    u1: float
-    u2: float
-    u3: float
-    tau1: float
-    tau2: float
-    tau3: float
-    nsat: float         # channels the limits clipped
+    u1: Volt
+    u2: Volt
+    u3: Volt
+    tau1: NewtonMetre
+    tau2: NewtonMetre
+    tau3: NewtonMetre
+    nsat: Count               # channels the limits clipped
 
 
 class MeasuredRow(NamedTuple):
     """The errors as the controller measured them."""
-    e1_meas: float
-    e2_meas: float
-    e3_meas: float
-    e4_meas: float
-    e5_meas: float
-    e6_meas: float
-    detJ: float
+    e1_meas: Metre
+    e2_meas: Metre
+    e3_meas: Rad
+    e4_meas: Metre
+    e5_meas: Metre
+    e6_meas: Rad
+    detJ: Metre2
 
 
 #: The records one time-series row is made of, in column order.
@@ -603,45 +622,12 @@ ROW_RECORDS = (TruthRow, ActuationRow, PaperLog, MeasuredRow)
 COLUMNS = tuple(f for rec in ROW_RECORDS for f in rec._fields)
 
 
-def _three(fmt: str, unit: str) -> dict:
-    return {fmt.format(i): unit for i in (1, 2, 3)}
+def _units(rec) -> dict:
+    hints = get_type_hints(rec, include_extras=True)
+    return {f: hints[f].__metadata__[0] for f in rec._fields}
 
 
-#: The unit of each column of :data:`COLUMNS`, SI (from the field comments above; "" for a
-#: count). Machine-readable for omms.sim.simulation.SimulationResult.units, to_pandas and the
-#: Parquet file's metadata.
-COLUMN_UNITS = {
-    # TruthRow
-    "t": "s",
-    "X_R": "m", "Y_R": "m", "Phi_R": "rad",
-    "X_E": "m", "Y_E": "m", "Phi_E": "rad",
-    "X_C": "m", "Y_C": "m", "Phi_C": "rad",
-    **_three("theta{}", "rad"),
-    "dX_C": "m/s", "dY_C": "m/s", "dPhi_C": "rad/s",
-    **_three("dtheta{}", "rad/s"),
-    "e1": "m", "e2": "m", "e3": "rad", "e4": "m", "e5": "m", "e6": "rad",
-    "vE": "m/s",
-    **_three("w{}", "rad/s"),
-    "fd1": "N", "fd2": "N", "fd3": "N m",
-    **_three("taud{}", "N m"),
-    # ActuationRow
-    **_three("u{}", "V"),
-    **_three("tau{}", "N m"),
-    "nsat": "",
-    # PaperLog
-    "de4": "m/s", "de5": "m/s", "de6": "rad/s",
-    **_three("ev{}", "rad/s"),
-    **_three("Sv{}", "rad/s"),
-    "S4": "m/s", "S5": "m/s", "S6": "rad/s",
-    **_three("mu{}", "rad/s^2"),
-    "eta1": "m/s^2", "eta2": "m/s^2", "eta3": "rad/s^2",
-    **_three("dtheta{}_d", "rad/s"),
-    **_three("ddtheta{}_d", "rad/s^2"),
-    "domega_c": "rad/s^2",
-    **_three("taud_hat{}", "N m"),
-    "fd_hat1": "N", "fd_hat2": "N", "fd_hat3": "N m",
-    # MeasuredRow
-    "e1_meas": "m", "e2_meas": "m", "e3_meas": "rad",
-    "e4_meas": "m", "e5_meas": "m", "e6_meas": "rad",
-    "detJ": "m^2",
-}
+#: The unit of each column of :data:`COLUMNS`, SI ("" for a count), read from the row
+#: records' field types. Machine-readable for omms.sim.result.SimulationResult.units,
+#: to_pandas and the Parquet file's metadata.
+COLUMN_UNITS = {f: u for rec in ROW_RECORDS for f, u in _units(rec).items()}

@@ -141,16 +141,21 @@ def write_row(out, k: int, t: float, x, ref, kin, cmd, nsat: int, fd, taud, log,
     S, C = wheel_directions(x.Phi_C)
     w = wheel_speeds(S, C, (x.dX_C, x.dY_C, x.dPhi_C), rb.L, rb.r)
     qE, eo, e, VE = true.q_WE, true.e_o, true.e, true.V_WE
-    i = _put(out, k, 0, TruthRow(t, ref.q_R[0], ref.q_R[1], ref.q_R[2], qE[0], qE[1], qE[2],
-                              x.X_C, x.Y_C, x.Phi_C, x.theta1, x.theta2, x.theta3, x.dX_C,
-                              x.dY_C, x.dPhi_C, x.dtheta1, x.dtheta2, x.dtheta3, eo[0], eo[1],
-                              eo[2], e[0], e[1], e[2], math.hypot(VE[0], VE[1]), w[0], w[1],
-                              w[2], fd[0], fd[1], fd[2], taud[0], taud[1], taud[2]))
-    i = _put(out, k, i, ActuationRow(cmd.u[0], cmd.u[1], cmd.u[2], cmd.tau[0], cmd.tau[1],
-                                  cmd.tau[2], float(nsat)))
+    i = _put(out, k, 0, TruthRow(
+        t=t, X_R=ref.q_R[0], Y_R=ref.q_R[1], Phi_R=ref.q_R[2],
+        X_E=qE[0], Y_E=qE[1], Phi_E=qE[2], X_C=x.X_C, Y_C=x.Y_C, Phi_C=x.Phi_C,
+        theta1=x.theta1, theta2=x.theta2, theta3=x.theta3,
+        dX_C=x.dX_C, dY_C=x.dY_C, dPhi_C=x.dPhi_C,
+        dtheta1=x.dtheta1, dtheta2=x.dtheta2, dtheta3=x.dtheta3,
+        e1=eo[0], e2=eo[1], e3=eo[2], e4=e[0], e5=e[1], e6=e[2],
+        vE=math.hypot(VE[0], VE[1]), w1=w[0], w2=w[1], w3=w[2],
+        fd1=fd[0], fd2=fd[1], fd3=fd[2], taud1=taud[0], taud2=taud[1], taud3=taud[2]))
+    i = _put(out, k, i, ActuationRow(u1=cmd.u[0], u2=cmd.u[1], u3=cmd.u[2], tau1=cmd.tau[0],
+                                     tau2=cmd.tau[1], tau3=cmd.tau[2], nsat=float(nsat)))
     i = _put(out, k, i, log)
-    _put(out, k, i, MeasuredRow(kin.e_o[0], kin.e_o[1], kin.e_o[2], kin.e[0], kin.e[1], kin.e[2],
-                             kin.detJ))
+    _put(out, k, i, MeasuredRow(e1_meas=kin.e_o[0], e2_meas=kin.e_o[1], e3_meas=kin.e_o[2],
+                                e4_meas=kin.e[0], e5_meas=kin.e[1], e6_meas=kin.e[2],
+                                detJ=kin.detJ))
 
 
 @kernel(inline=True)

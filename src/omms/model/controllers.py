@@ -25,6 +25,10 @@ def law_reference(v: str) -> str | None:
     return None
 
 
+law_reference.allowed = (  # type: ignore[attr-defined]
+    "`\"\"`, `FILE.py:CLASS` or `package.module:CLASS`")
+
+
 @dataclass(frozen=True)
 class Gains:
     """Controller gains after Table 2 (see docs/paper-notes.md, "Gain list").

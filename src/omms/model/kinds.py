@@ -1,13 +1,14 @@
-"""The kinds a scenario names, one declaration each: the plant a run is on.
+"""The kinds omms names, one declaration each: the plant a run is on, how a run ended.
 
-:class:`Plant` is a ``str`` enum, so that a scenario's ``plant = "mujoco"`` (TOML) and the
-code's ``Plant.MUJOCO`` are the same value: ``scenario.plant == Plant.MUJOCO``.
+Both are ``str`` enums, so that a scenario's ``plant = "mujoco"`` (TOML) and the code's
+``Plant.MUJOCO`` are the same value (``scenario.plant == Plant.MUJOCO``), and a run's status
+sentence begins with its :class:`RunStatus` (``RunStatus.of(result.status)``).
 """
 from __future__ import annotations
 
 import enum
 
-__all__ = ["Plant"]
+__all__ = ["Plant", "RunStatus"]
 
 
 class Plant(str, enum.Enum):
@@ -17,3 +18,27 @@ class Plant(str, enum.Enum):
 
     def __str__(self) -> str:
         return self.value
+
+
+class RunStatus(str, enum.Enum):
+    """How a run ended: the head of its status sentence (``"completed"``, ``"stopped at t =
+    1.250 s: lost tracking ..."``, ``"interrupted at t = ..."``), and of a batch row's."""
+    COMPLETED = "completed"
+    STOPPED = "stopped"           # a stated reason: lost tracking, diverged, singular ...
+    LOST_TRACKING = "lost tracking"
+    LOST_REAL_TIME = "lost real time"
+    INTERRUPTED = "interrupted"   # Ctrl-C, SIGTERM, SIGHUP
+    FAILED = "failed"             # a batch or tuning run that raised (its row says why)
+
+    def __str__(self) -> str:
+        return self.value
+
+    @classmethod
+    def of(cls, status: str) -> "RunStatus":
+        """The kind of a status sentence (STOPPED for any other stated reason)."""
+        for kind in (cls.COMPLETED, cls.INTERRUPTED, cls.LOST_TRACKING, cls.LOST_REAL_TIME,
+                     cls.FAILED):
+            if status == kind.value or status.startswith(kind.value + " ") \
+                    or status.startswith(kind.value + ":"):
+                return kind
+        return cls.STOPPED

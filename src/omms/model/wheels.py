@@ -85,6 +85,7 @@ def _within(lo: float, hi: float):
     """A check ``lo <= v <= hi`` (a relative error or coefficient of a plausible wheel)."""
     def check(v) -> str | None:
         return None if lo <= v <= hi else f"must be in [{lo:g}, {hi:g}]"
+    check.range = (lo, hi)  # type: ignore[attr-defined]
     return check
 
 

@@ -24,6 +24,7 @@ import os
 
 import numpy as np
 
+from ..model.kinds import RunStatus
 from ..io import outdir
 from ..analysis import TRANSIENT, settling_time
 from ..config import ConfigError
@@ -101,8 +102,9 @@ def comparison_terminal(rows: list[dict], width: int = TERMINAL_WIDTH) -> str:
     for r in rows:
         cells = [r["scenario"]] + [f"{r[f'{n}_max'] * s:.3g}" if math.isfinite(r[f"{n}_max"])
                                    else "-" for n, s, _ in _ERR]
+        done = RunStatus.of(r["status"]) is RunStatus.COMPLETED
         body.append(cells + [f"{r['u_max']:.3g}",
-                             "completed" if r["status"] == "completed" else "stopped"])
+                             str(RunStatus.COMPLETED if done else RunStatus.STOPPED)])
     nums = [max(len(head[j]), *(len(b[j]) for b in body)) for j in range(1, len(head))]
     fixed = 4 + sum(w + 3 for w in nums)       # "| ", " | " before each, " |"
     name_w = max(len(head[0]), min(width - fixed, max(len(b[0]) for b in body)))
@@ -116,7 +118,7 @@ def comparison_terminal(rows: list[dict], width: int = TERMINAL_WIDTH) -> str:
     rule = "|" + "|".join("-" * (w + 2) for w in widths) + "|"
     lines = [line(head), rule] + [line(b) for b in body]
     for r in rows:
-        if r["status"] != "completed":
+        if RunStatus.of(r["status"]) is not RunStatus.COMPLETED:
             lines += textwrap.wrap(f"{r['scenario']}: {r['status']}", width,
                                    subsequent_indent="  ")
     return "\n".join(lines) + "\n"

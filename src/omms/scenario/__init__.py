@@ -1,126 +1,10 @@
 """Scenarios: a typed, validated description of one run, read from TOML.
 
-Schema (every table and key is optional; missing values take the defaults,
-which are the paper's Section 5.1 values; units in the key name or below)::
-
-    base = "realistic"             # optional: start from this built-in (or TOML file)
-    name = "paper"                 # str
-    description = "..."            # str
-    seed = 0                       # int, seeds every random draw of the run
-    engine = "compiled"            # "compiled" (numba) | "reference" (plain Python)
-    plant = "analytic"             # "analytic" (Eqs. 12, 18) | "mujoco" (omms.twin)
-
-    [robot]
-    coupled = false                # analytic plant: arm and platform act on each other
-                                   # (omms.kernels.coupling); the paper's Eqs. 12, 18 do not
-    [robot.platform]               # true plant, Table 1 (omms.model.params.PlatformParams)
-    m = 9.5                        # kg
-    I = 0.19                       # kg m^2
-    L = 0.18                       # m
-    r = 0.04                       # m
-    alpha = 0.087                  # N/V
-    beta = 11.4                    # kg/s
-    [robot.arm]                    # omms.model.params.ArmParams
-    L1 = 0.18  L2 = 0.18  L3 = 0.18   # m
-    m1 = 0.95  m2 = 0.95  m3 = 0.95   # kg
-    g = 9.8                        # m/s^2
-    dynamics = "derived"           # "derived" | "printed" (appendix as printed)
-    [robot.wheels]                 # omms.model.wheels.WheelSpec: how the true wheels roll (analytic
-                                   # plant only); all 0 = Eq. 6 exactly (every built-in)
-    radius_error = 0.0             # relative error of the mean rolling radius, all wheels
-    radius_error_sd = 0.0          # sd of each wheel's own radius error (drawn from the seed)
-    ripple = 0.0                   # relative amplitude of the roller-pitch ripple
-    rollers = 6                    # rollers per wheel: the ripple's period 2 pi / rollers
-    creep = 0.0                    # longitudinal slip ratio per unit of drive force / load
-    axial_creep_sd = 0.0           # sd of each wheel's turn per unit of travel along its axle
-
-    [model]                        # the controller's model of the robot, its own: never
-                                   # derived from [robot] (docs/model.md)
-    mass_factor = 1.0              # the model's m = mass_factor * model.robot.platform.m
-    inertia_factor = 1.0           # ... I = inertia_factor * model.robot.platform.I
-    alpha_factor = 1.0             # ... alpha = alpha_factor * its effective alpha (Eq. 11)
-    beta_factor = 1.0              # ... beta = beta_factor * its effective beta
-    link_mass_factor = 1.0         # ... m1, m2, m3 = link_mass_factor * model.robot.arm.m1 ...
-    [model.robot.platform]         # the controller's nominal robot: the keys and the
-    [model.robot.arm]              # defaults (Table 1) of [robot.platform] and [robot.arm],
-                                   # dynamics included ("derived" | "printed")
-
-    [disturbance]                  # omms.model.disturbance.DisturbanceSpec
-    friction = "binary"            # none | random | binary | coulomb | constant | slip
-    fM_max = 4.0                   # N
-    fA_max = 3.0                   # N
-    axial = false                  # include the axle-direction forces f_A
-    slip_velocity = 0.001          # m/s (coulomb smoothing)
-    tau_amplitude = [0.1, 0.1, 0.1]  # N m
-    tau_omega = 2.0                # rad/s
-
-    [controller]                   # omms.model.controllers.ControllerSpec
-    kind = "paper"                 # "paper" | "pid" (baseline; needs hierarchy.enabled)
-    disturbance = "known"          # "known" (paper) | "unknown" | "observer"
-    anti_windup = false            # conditional integration of Eq. 25 under saturation
-    theta_dd_d = "difference"      # difference | zero
-    qdd_ref = "reference"          # reference | difference | zero
-    omega_dot = "commanded"        # commanded | difference | zero
-    phi_dot_E = "commanded"        # commanded | measured
-    switching = "sat"              # sat (Eq. 44-46) | sign (Eq. 26, 40) | none (computed torque)
-    law = ""                       # "" (the built-in 'kind') | "FILE.py:CLASS" | "package.module:CLASS"
-                                   # a Python law (docs/controllers.md)
-    [controller.gains]             # omms.model.controllers.Gains
-    K = [1.7, 1.7, 1.7]  ...
-    observer_bandwidth = [30.0, 30.0]  # rad/s, arm and platform
-    [controller.pid]               # omms.model.controllers.PIDGains (kind = "pid")
-    posture_kp = [1.0, 1.0, 1.0]   # 1/s
-    posture_ki = [0.1, 0.1, 0.1]   # 1/s^2
-
-    [actuators]                    # omms.model.actuators.ActuatorSpec (all off = the paper)
-    wheel_voltage_limit = 0.0      # V, 0 = no limit
-    joint_torque_limit = [0.0, 0.0, 0.0]  # N m, 0 = no limit
-    delay_steps = 0                # 0 or 1 sample of computation delay
-
-    [sensors]                      # omms.sensors.SensorSpec
-    mode = "ideal"                 # "ideal" (the paper) | "hardware" (encoders, pots, odometry)
-    tracking = "odometry"          # "odometry" | "touch" (Eq. 47 corrects the odometry)
-    pot_startup_samples = 100      # potentiometer readings averaged at power-up
-    [sensors.joint]                # omms.sensors.JointSensorSpec (resolutions, gears)
-    [sensors.velocity]             # omms.sensors.VelocityEstimatorSpec
-    method = "difference"          # difference | lowpass | alpha_beta
-    [sensors.touch]                # omms.sensors.TouchSensorSpec (rollers, slider, pots)
-
-    [hierarchy]                    # omms.model.hierarchy.HierarchySpec (Section 4.4)
-    enabled = false                # master + slave servo loops
-    slave_steps = 10               # slave period = dt_control / slave_steps
-    setpoint = "ramp"              # ramp | hold between master ticks
-    joint_kp = [100.0, 100.0, 100.0]     # 1/s
-    joint_ki = [2000.0, 2000.0, 2000.0]  # 1/s^2
-    wheel_kp = [1.0, 1.0, 1.0]     # V s/rad
-    wheel_ki = [20.0, 20.0, 20.0]  # V/rad
-
-    [twin]                         # omms.twin.model.TwinSpec (plant = "mujoco" only)
-    wheel_model = "rollers"        # "rollers" (twelve per wheel) | "capsule" (cheap model)
-    floor_friction = 0.8           # contact friction, rollers/tyres on the floor
-    timestep = 0.001               # s, MuJoCo step
-    joint_armature = 0.0           # kg m^2, reflected rotor inertia of the arm motors
-
-    [path]                         # omms.model.path.PathSpec
-    X0 = 0.4  Y0 = 0.4  heading0_deg = 0.0  speed = 0.01
-    [[path.segments]]
-    kind = "line"  length = 0.3
-    [[path.segments]]
-    kind = "arc"  radius = 0.3  angle_deg = 90.0
-
-    [initial]                      # Table 2
-    X_E = 0.395  Y_E = 0.395  Phi_E_deg = 5.0
-    theta_deg = [45.0, 90.0, -45.0]
-
-    [sim]
-    dt_control = 0.01              # s
-    substeps = 4                   # RK4 steps per control period
-    duration = 0.0                 # s; 0 means the path's duration
-    lost_error = 0.5               # m; a run whose largest of |e1|, |e2|, |e4|, |e5| stays
-    lost_time = 2.0                # above lost_error for lost_time s has lost tracking
-                                   # (0 = never); as has one whose det J changes sign
-    stop_on_lost = true            # stop such a run there (status "lost tracking", exit 1);
-                                   # false: no such check
+The schema, every table and key with its type, default, unit, check and source, is
+docs/scenario.md, written from the fields themselves by omms.scenario.schema (``python -m
+omms.scenario.schema --write docs/scenario.md``; tests/test_scenario_schema.py holds the two
+together). Every table and key is optional; missing values take the defaults, the paper's
+Section 5.1 values where it gives them.
 
 Built-in scenarios live in ``omms/scenario/builtins/*.toml``; :func:`load` takes a
 built-in name or a file path, then ``--set``-style overrides.
@@ -226,6 +110,9 @@ def _seed(v) -> str | None:
     return None if v <= SEED_MAX else f"must be at most 2^63 - 1 = {SEED_MAX} (TOML's integers)"
 
 
+_seed.allowed = "0 to 2^63 - 1"  # type: ignore[attr-defined]
+
+
 def _name(v) -> str | None:
     # The name is the default output folder runs/NAME: it must stay one folder inside runs/.
     if not v.strip():
@@ -235,6 +122,10 @@ def _name(v) -> str | None:
     if len(v) > 100:
         return "must be at most 100 characters"
     return None
+
+
+_name.allowed = ("a plain folder name of 1-100 characters: "  # type: ignore[attr-defined]
+                 "no `/`, `\\`, control characters, `.` or `..`")
 
 
 def divides(step: float, period: float) -> bool:

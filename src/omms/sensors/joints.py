@@ -37,6 +37,9 @@ def _bits(v) -> str | None:
     return None if 1 <= v <= 24 else "must be between 1 and 24"
 
 
+_bits.range = (1, 24)  # type: ignore[attr-defined]
+
+
 def adc_channel(x_min: float, x_span: float, vref: float, bits: int, noise_lsb: float,
                 linearity: float) -> AdcChannel:
     """An :class:`~omms.kernels.records.AdcChannel` (omms.kernels.adc).

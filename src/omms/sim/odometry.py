@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.kinds import RunStatus
 from .. import engine
 from . import pack, plants
 from ..config import ConfigError
@@ -109,6 +110,7 @@ def track(scenario, duration: float | None = None) -> OdometryTrack:
         q = odometry_step(q, tuple(float(v) for v in wheel[k] - wheel[k - 1]), model.L,
                           model.r)
         dead[k] = q
-    status = "completed" if code in (Status.RUNNING, Status.COMPLETED) else Status(code).name
+    status = (RunStatus.COMPLETED.value if code in (Status.RUNNING, Status.COMPLETED)
+              else Status(code).name)
     return OdometryTrack(run.tk[:m].copy(), true[:m], est[:m], dead, wheel[:m],
                          status.lower())

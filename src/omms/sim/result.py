@@ -12,6 +12,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..model.kinds import RunStatus
 from ..config import ConfigError
 from ..kernels.records import COLUMN_UNITS, COLUMNS
 from ..scenario import Scenario
@@ -54,7 +55,7 @@ class SimulationResult:
 
     scenario: Scenario
     data: np.ndarray
-    status: str = "completed"
+    status: str = RunStatus.COMPLETED.value
     wall_time: float = 0.0
     columns: tuple = field(default=COLUMNS)
     stop_time: float | None = None
@@ -62,7 +63,7 @@ class SimulationResult:
 
     @property
     def completed(self) -> bool:
-        return self.status == "completed"
+        return RunStatus.of(self.status) is RunStatus.COMPLETED
 
     @property
     def t(self) -> np.ndarray:

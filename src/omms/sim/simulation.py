@@ -23,6 +23,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..model.kinds import RunStatus
 from .. import engine
 from . import laws
 from . import pack, plants
@@ -84,7 +85,7 @@ def status_message(code: int, row: np.ndarray) -> str:
     """Human-readable status of a run from its Status code and its last row."""
     t = row[_COL["t"]]
     if code == Status.COMPLETED:
-        return "completed"
+        return RunStatus.COMPLETED.value
     if code == Status.SINGULAR:
         return (f"stopped at t = {t:.3f} s: arm Jacobian singular "
                 f"(det J = {row[_COL['detJ']]:.2e} m^2)")

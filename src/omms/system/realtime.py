@@ -37,7 +37,7 @@ import time
 
 import numpy as np
 
-from ..model.kinds import Plant
+from ..model.kinds import Plant, RunStatus
 from .. import engine
 from ..config import ConfigError
 from ..kernels.records import COLUMNS, Command, PaperLog, State, Status
@@ -175,9 +175,10 @@ def preflight(scenario, clock: str = "lockstep", wire: str = IDEAL, baud=None,
 def exit_code(status: str) -> int:
     """The exit code of a run's status: 0 completed, 128 + the signal's number for a run
     stopped by a signal (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP), 1 otherwise."""
-    if status == "completed":
+    kind = RunStatus.of(status)
+    if kind is RunStatus.COMPLETED:
         return 0
-    if status.startswith("interrupted"):
+    if kind is RunStatus.INTERRUPTED:
         for sig, code in SIGNALS.items():
             if f"({sig.name})" in status:
                 return code
@@ -366,7 +367,7 @@ def _status(scenario, master: Master, rlog: dict | None, n_rows: int, last_t: fl
                  f"{c.get('late_periods', 0)} servo periods late): this host cannot run the "
                  f"plant at speed {getattr(master.clock, 'speed', 1.0):g}; try a lower "
                  "--speed or --clock lockstep")
-    robot_status = c.get("status", "completed")
+    robot_status = c.get("status", RunStatus.COMPLETED.value)
     if master.stop_reason == "interrupted":
         sig = signal.Signals(master.stop_signal).name if master.stop_signal else "SIGINT"
         head = f"interrupted at t = {last_t:.3f} s ({sig})"
@@ -376,13 +377,13 @@ def _status(scenario, master: Master, rlog: dict | None, n_rows: int, last_t: fl
             # The plant diverged first; the master then lost its measurements.
             head = f"{robot_status} (the master then: {master.stop_reason})"
     elif master.code == Status.COMPLETED and n_rows == master.n + 1:
-        head = "completed"
-    elif robot_status != "completed":
+        head = RunStatus.COMPLETED.value
+    elif RunStatus.of(robot_status) is not RunStatus.COMPLETED:
         head = robot_status
     else:
         head = f"interrupted at t = {last_t:.3f} s"
     if lag > T:
-        head = ("lost real time: " + lost_time) if head == "completed" else (
+        head = (f"{RunStatus.LOST_REAL_TIME}: " + lost_time) if head == RunStatus.COMPLETED else (
             f"{head}; {lost_time}")
     if notes:
         head = f"{head}; {'; '.join(notes)}"

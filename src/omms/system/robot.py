@@ -48,6 +48,7 @@ import time
 
 import numpy as np
 
+from ..model.kinds import RunStatus
 from .. import engine
 from ..sim import pack, plants
 from ..kernels import adc
@@ -252,7 +253,7 @@ class Robot:
         self.j = 0                     # samples since the plant started
         self.bye = False
         self.stop = ""                 # why the robot stops early ("" while it runs)
-        self.status = "completed"
+        self.status = RunStatus.COMPLETED.value
         self.periods = []              # (t, *State, u1..tau3, clip1..clip6) per sample
         self.syncs = []                # (tick, plant t, wall s): each SYNC the master sent
         self.events = []
