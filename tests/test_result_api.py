@@ -138,8 +138,9 @@ def test_missing_pandas_or_pyarrow_says_how_to_install(tmp_path):
                          env=env, cwd=tmp_path, timeout=120)
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
-    assert lines == ["SimulationResult.to_pandas needs pandas: pip install 'omms[data]'",
-                     "SimulationResult.to_parquet needs pyarrow: pip install 'omms[data]'"]
+    hint = "pip install -e '.[data]' in the omms folder, or pip install 'pandas>=2.0' 'pyarrow>=14'"
+    assert lines == [f"SimulationResult.to_pandas needs pandas: {hint}",
+                     f"SimulationResult.to_parquet needs pyarrow: {hint}"]
 
 
 # --------------------------------------------------------------------------- parquet
@@ -371,5 +372,6 @@ def test_cli_parquet_without_pyarrow(tmp_path):
     p = _omms(["run", "paper", "--duration", "1", "--no-figures", "--quiet", "--parquet",
                "--out", str(out)], env={"PYTHONPATH": str(shim)})
     assert p.returncode == 2
-    assert p.stderr.strip() == "omms: error: --parquet: needs pyarrow: pip install 'omms[data]'"
+    assert p.stderr.strip() == ("omms: error: --parquet: needs pyarrow: pip install -e '.[data]' "
+                                "in the omms folder, or pip install 'pandas>=2.0' 'pyarrow>=14'")
     assert not out.exists()                       # checked before the run starts

@@ -17,7 +17,7 @@ from dataclasses import field
 from typing import Any, Callable, Mapping
 
 __all__ = ["ConfigError", "param", "from_dict", "to_dict", "positive", "nonnegative",
-           "finite", "one_of", "replace_path"]
+           "finite", "one_of", "replace_path", "install_hint"]
 
 
 class ConfigError(ValueError):
@@ -227,3 +227,20 @@ def replace_path(obj: Any, dotted: str, value: Any, root: str = "") -> Any:
 
 def _join(a: str, b: str) -> str:
     return f"{a}.{b}" if a else b
+
+
+def install_hint(extra: str) -> str:
+    """How to install an optional part of omms, in words that work from a source checkout:
+    ``pip install -e '.[EXTRA]'`` in the omms folder, or the packages themselves, as the
+    installed package's metadata lists them for ``extra`` (pyproject.toml's extras: their one
+    declaration)."""
+    import importlib.metadata as md
+    try:
+        reqs = md.requires("omms") or []
+    except md.PackageNotFoundError:
+        reqs = []
+    pkgs = [r.split(";")[0].strip() for r in reqs
+            if f'extra == "{extra}"' in r.replace("'", '"')]
+    pkgs = [p for p in pkgs if not p.startswith("omms")]
+    alt = (", or pip install " + " ".join(f"'{p}'" for p in pkgs)) if pkgs else ""
+    return f"pip install -e '.[{extra}]' in the omms folder{alt}"

@@ -22,7 +22,7 @@ import time
 
 from ..model.kinds import Plant, RunStatus
 from ..io import outdir
-from ..config import ConfigError
+from ..config import ConfigError, install_hint
 
 __all__ = ["main", "kernels_cold"]
 
@@ -144,7 +144,7 @@ def _require_pyarrow() -> None:
     try:
         import pyarrow.parquet  # noqa: F401
     except ImportError:
-        raise ConfigError("--parquet", "needs pyarrow: pip install 'omms[data]'") from None
+        raise ConfigError("--parquet", f"needs pyarrow: {install_hint('data')}") from None
 
 
 def _cmd_run(args) -> int:
@@ -559,7 +559,7 @@ def build_parser() -> argparse.ArgumentParser:
     _html_argument(run, "the run's folder")
     run.add_argument("--parquet", action="store_true",
                      help="also write timeseries.parquet (column units in its metadata; "
-                     "needs pyarrow: pip install 'omms[data]')")
+                     f"needs pyarrow: {install_hint('data')})")
     run.set_defaults(func=_cmd_run)
     bt = sub.add_parser("batch", help="run N variants of a scenario in parallel",
                         description="Run N variants of a scenario into DIR/runs.csv, one row "
@@ -590,7 +590,7 @@ def build_parser() -> argparse.ArgumentParser:
             "the scenario on seeds seed+0..seed+K-1 in parallel (as omms batch), then rerun "
             "the best gains on H held-out seeds. Writes DIR/best.toml (for omms run), "
             "trials.csv, validation.json/.md, figures/history.png, figures/importance.png, "
-            "summary.json. Needs optuna: pip install 'omms[tune]'.", 88),
+            f"summary.json. Needs optuna: {install_hint('tune')}.", 88),
         epilog="""objectives (minimised; docs/tuning.md):
   per run  J = max_i max_{t >= transient} |e_i| / X_i   (true e1..e6, X: Section 5.2)
              + saturation weight * fraction of control steps with an actuator clipped

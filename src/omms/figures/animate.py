@@ -29,7 +29,7 @@ import warnings
 import numpy as np
 
 from ..io.atomic import replacing
-from ..config import ConfigError
+from ..config import ConfigError, install_hint
 from ..scenario import load
 from ..io.runio import read_csv
 from ..sim.simulation import SimulationResult
@@ -336,7 +336,7 @@ def animate_run(run_dir: str, view: str = "top", speedup: float = 20.0, fps: flo
             import imageio_ffmpeg  # noqa: F401
         except ImportError:
             raise ConfigError("--format", "mp4 needs imageio-ffmpeg "
-                              "(pip install imageio-ffmpeg); gif needs nothing more") from None
+                              f"({install_hint('video')}); gif needs nothing more") from None
     result = load_run(run_dir, warn=warn)
     rows = frame_rows(result.t, speedup, fps)
     if fmt == "gif":

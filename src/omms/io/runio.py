@@ -18,7 +18,7 @@ import warnings
 
 import numpy as np
 
-from ..config import ConfigError
+from ..config import ConfigError, install_hint
 from ..kernels.records import COLUMN_UNITS, COLUMNS
 from ..scenario import scenario_id
 from .outdir import MANIFEST
@@ -233,7 +233,7 @@ def load_run(run_dir: str, warn=None) -> SimulationResult:
         except ImportError:
             if not os.path.exists(csv_path):
                 raise ConfigError(FIELD, f"{run_dir} has only timeseries.parquet, which needs "
-                                  "pyarrow: pip install 'omms[data]'") from None
+                                  f"pyarrow: {install_hint('data')}") from None
         else:
             # A Parquet file left from an earlier run of another scenario (or cut short)
             # beside this run's CSV: the CSV is the run's.

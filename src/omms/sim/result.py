@@ -13,7 +13,7 @@ from typing import Callable
 import numpy as np
 
 from ..model.kinds import RunStatus
-from ..config import ConfigError
+from ..config import ConfigError, install_hint
 from ..kernels.records import COLUMN_UNITS, COLUMNS
 from ..scenario import Scenario
 
@@ -124,7 +124,7 @@ class SimulationResult:
         Raises
         ------
         ImportError
-            Without pandas (``pip install 'omms[data]'``).
+            Without pandas (omms's ``data`` extra: omms.config.install_hint).
         """
         pd = _optional("pandas", "SimulationResult.to_pandas")
         cols = list(self.columns)
@@ -154,7 +154,7 @@ class SimulationResult:
         Raises
         ------
         ImportError
-            Without pyarrow (``pip install 'omms[data]'``).
+            Without pyarrow (omms's ``data`` extra).
         """
         import json
         from .._version import __version__
@@ -298,4 +298,4 @@ def _optional(module: str, what: str):
         return importlib.import_module(module)
     except ImportError:
         top = module.split(".")[0]
-        raise ImportError(f"{what} needs {top}: pip install 'omms[data]'") from None
+        raise ImportError(f"{what} needs {top}: {install_hint('data')}") from None

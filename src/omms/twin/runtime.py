@@ -19,13 +19,13 @@ import logging
 import os
 import sys
 
-from ..config import ConfigError
+from ..config import ConfigError, install_hint
 
 __all__ = ["INSTALL", "GL_BACKENDS", "choose_gl", "import_mujoco", "require_mujoco",
            "route_warnings", "gl_hint"]
 
 #: What to install for the twin (pyproject.toml's extra ``twin``).
-INSTALL = "pip install -e '.[twin]' in the omms checkout, or pip install 'mujoco>=3.2'"
+INSTALL = install_hint("twin")
 
 #: MUJOCO_GL values MuJoCo accepts on Linux (besides the 'disable' family).
 GL_BACKENDS = ("egl", "osmesa", "glx", "glfw")
