@@ -145,3 +145,53 @@ def test_base_inherits_and_overrides(tmp_path):
     loop.write_text('base = "loop.toml"\n')
     with pytest.raises(ConfigError, match="its own base"):
         sc.load(str(loop))
+
+
+# --------------------------------------------------------------------------- where users start
+
+
+def test_simulate_takes_a_name_a_seed_and_overrides():
+    import omms
+    a = omms.simulate("paper", duration=0.5)
+    b = omms.simulate(sc.load("paper"), duration=0.5)
+    assert a.scenario == b.scenario and (a.data == b.data).all()
+    c = omms.simulate("paper", duration=0.5, seed=2)
+    assert c.scenario.seed == 2 and c.scenario == sc.load("paper", "seed=2")
+    d = omms.simulate("paper", duration=0.5, overrides={"controller.gains.K": [2.0, 2.0, 2.0]})
+    assert d.scenario.controller.gains.K == (2.0, 2.0, 2.0)
+    assert not (d["e1"] == a["e1"]).all()
+
+
+def test_load_takes_one_override_string_or_a_mapping():
+    assert sc.load("paper", "seed=2").seed == 2                  # not 's', 'e', 'e', 'd' ...
+    assert sc.load("paper", ["seed=2", "sim.duration=5"]).sim.duration == 5.0
+    s = sc.load("paper", {"seed": 3, "sensors.mode": "hardware"})
+    assert (s.seed, s.sensors.mode) == (3, "hardware")
+
+
+@pytest.mark.parametrize("call,field", [
+    (lambda: sc.load("paper", [3]), "overrides"),
+    (lambda: sc.load("paper", {"": 1}), "overrides"),
+    (lambda: sc.load(7), "scenario"),
+    (lambda: sc.load("paper", {"seed": -1}), "seed"),
+    (lambda: __import__("omms").simulate(3.5), "scenario"),
+    (lambda: __import__("omms").simulate("paper", seed="x"), "seed")])
+def test_the_api_refuses_in_one_line_about_the_api(call, field):
+    with pytest.raises(ConfigError) as e:
+        call()
+    assert e.value.path == field and "\n" not in str(e.value) and "--set" not in str(e.value)
+
+
+def test_a_folder_named_like_a_builtin_does_not_hide_it(tmp_path, monkeypatch):
+    import subprocess
+    import sys
+    (tmp_path / "paper").mkdir()                 # e.g. runs/paper, and omms run from runs/
+    monkeypatch.chdir(tmp_path)
+    assert sc.load("paper").name == "paper"
+    for args in (["show", "paper"], ["scenarios"]):
+        p = subprocess.run([sys.executable, "-m", "omms.cli", *args], capture_output=True,
+                           text=True, timeout=120)
+        assert p.returncode == 0, p.stderr
+    # A file of that name is the file (a scenario the user wrote), not the built-in.
+    (tmp_path / "mine").write_text('base = "paper"\nseed = 5\n')
+    assert sc.load("mine").seed == 5

@@ -19,7 +19,7 @@ import importlib.resources
 import os
 import tomllib
 from dataclasses import dataclass
-from typing import Any, Iterable
+from typing import Any, Iterable, Mapping
 
 import numpy as np
 import tomli_w
@@ -280,16 +280,47 @@ def loads(text: str, source: str = "<string>") -> Scenario:
     return _build(_read_with_base(text, source, ()))
 
 
-def load(name_or_path: str, overrides: Iterable[str] = ()) -> Scenario:
-    """Scenario from a built-in name or a TOML file, with ``KEY=VALUE`` overrides applied."""
-    if os.path.exists(name_or_path) or name_or_path.endswith(".toml"):
+def load(name_or_path: str, overrides: Iterable[str] | Mapping[str, Any] | str = ()
+         ) -> Scenario:
+    """Scenario from a built-in name or a TOML file, with overrides applied.
+
+    Parameters
+    ----------
+    name_or_path : str
+        A built-in's name (``omms scenarios``) or a TOML file: a regular file that exists, or
+        a name ending in ``.toml``. A folder named like a built-in does not hide it.
+    overrides : str, iterable of str, or mapping
+        ``"seed=2"``, ``["seed=2", "sim.duration=10"]`` (the CLI's ``--set``: values in TOML
+        syntax), or ``{"seed": 2, "controller.gains.K": [2.0, 2.0, 2.0]}`` (Python values).
+
+    Raises
+    ------
+    ConfigError
+        One line naming the field and the reason, for any bad name, key or value.
+    """
+    if not isinstance(name_or_path, str):
+        raise ConfigError("scenario", f"expected a built-in name or a TOML file's path, got "
+                          f"{type(name_or_path).__name__} {name_or_path!r}")
+    if os.path.isfile(name_or_path) or name_or_path.endswith(".toml") or (
+            os.path.exists(name_or_path) and name_or_path not in builtin_names()):
         text = _read_text(name_or_path, "scenario")
     else:
         text = builtin_text(name_or_path)
     data = _read_with_base(text, name_or_path, ())
-    for item in overrides:
-        key, value = parse_override(item)
-        _set_nested(data, key, value)
+    if isinstance(overrides, str):
+        overrides = (overrides,)
+    if isinstance(overrides, Mapping):
+        for key, value in overrides.items():
+            if not isinstance(key, str) or not key:
+                raise ConfigError("overrides", f"a key is a dotted name, got {key!r}")
+            _set_nested(data, key, list(value) if isinstance(value, tuple) else value)
+    else:
+        for item in overrides:
+            if not isinstance(item, str):
+                raise ConfigError("overrides", f"expected 'KEY=VALUE' strings or a mapping, "
+                                  f"got {type(item).__name__} {item!r}")
+            key, value = parse_override(item)
+            _set_nested(data, key, value)
     return _build(data)
 
 

@@ -19,20 +19,19 @@ from __future__ import annotations
 import math
 import numbers
 import time
-from typing import Callable
+from typing import Callable, Mapping
 
 import numpy as np
 
-from ..model.kinds import RunStatus
 from .. import engine
-from . import laws
-from . import pack, plants
-from ..config import ConfigError
+from ..config import ConfigError, replace_path
 from ..kernels.records import COLUMNS, Status
+from ..model.kinds import RunStatus
+from ..scenario import Scenario, load, parse_override
+from . import laws, pack, plants
 from .result import SimulationResult
-from ..scenario import Scenario
 
-__all__ = ["SimulationResult", "simulate", "run_steps", "status_message", "lost_tracking",
+__all__ = ["SimulationResult", "simulate", "as_scenario", "run_steps", "status_message", "lost_tracking",
            "LostWatch", "COLUMNS", "MAX_STEPS"]
 
 _COL = {n: i for i, n in enumerate(COLUMNS)}
@@ -177,15 +176,50 @@ def lost_tracking(result: "SimulationResult") -> tuple[int, str]:
     return k, w.reason
 
 
-def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None,
+def as_scenario(scenario, seed: int | None = None, overrides=()) -> Scenario:
+    """A :class:`Scenario` from a Scenario or a built-in name or TOML file, with ``seed``
+    and ``overrides`` (as :func:`omms.scenario.load` takes them) applied; ConfigError (one
+    line) for anything else."""
+    if isinstance(scenario, str):
+        scenario = load(scenario, overrides)
+    elif isinstance(scenario, Scenario):
+        if isinstance(overrides, str):
+            overrides = (overrides,)
+        items = (overrides.items() if isinstance(overrides, Mapping) else
+                 (parse_override(o) if isinstance(o, str) else (None, o) for o in overrides))
+        for key, value in items:
+            if key is None:
+                raise ConfigError("overrides", f"expected 'KEY=VALUE' strings or a mapping, "
+                                  f"got {value!r}")
+            scenario = replace_path(scenario, key,
+                                    list(value) if isinstance(value, tuple) else value)
+    else:
+        raise ConfigError("scenario", "expected a Scenario, a built-in scenario's name or a "
+                          f"TOML file's path, got {type(scenario).__name__} {scenario!r}")
+    if seed is not None:
+        scenario = replace_path(scenario, "seed", seed)
+    return scenario
+
+
+def simulate(scenario: Scenario | str, progress: Callable[[float], None] | None = None,
              duration: float | None = None, law=None,
-             stop: Callable[[np.ndarray, int, int], tuple[int, str]] | None = None
-             ) -> SimulationResult:
+             stop: Callable[[np.ndarray, int, int], tuple[int, str]] | None = None, *,
+             seed: int | None = None, overrides=()) -> SimulationResult:
     """Run the closed loop of ``scenario`` with the engine it names (``scenario.engine``).
+
+    ``omms.simulate("paper")``, ``omms.simulate("paper", seed=2)``,
+    ``omms.simulate("realistic", overrides={"sim.duration": 10.0})`` or
+    ``omms.simulate(omms.load("paper"))``.
 
     Parameters
     ----------
-    scenario : Scenario
+    scenario : Scenario or str
+        The scenario, or a built-in's name or a TOML file (omms.scenario.load).
+    seed : int, optional
+        The run's seed in place of the scenario's.
+    overrides : str, iterable of str, or mapping
+        Keys to change, as :func:`omms.scenario.load` takes them (``"sim.duration=10"``,
+        or ``{"sim.duration": 10.0}``).
     progress : callable, optional
         Called now and then with the fraction of the run done (0..1).
     duration : float, optional
@@ -207,6 +241,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     SimulationResult
     """
     wall0 = time.perf_counter()
+    scenario = as_scenario(scenario, seed, overrides)
     n = run_steps(scenario, duration)
     backend = plants.backend(scenario.plant)
     run, x, st = pack.run_records(scenario, n, friction=backend.friction_formula)
