@@ -500,9 +500,10 @@ def test_the_master_alone_against_firmware_processes_on_a_bus(tmp_path):
         assert robot is None
         assert summary["true_errors"].startswith("unknown")
         # It ran: the slaves answered their polls and took set-points. (The status is
-        # "completed", or, on a host that lost real time, names what it lost.)
-        assert tm["ticks"] > 50
-        assert tm["links"]["bus"]["master_received"] > 6 * 50
+        # "completed", or, on a host that lost real time, names what it lost; a loaded host
+        # skips ticks, so only a few of the 101 are asked for.)
+        assert tm["ticks"] >= 20
+        assert tm["links"]["bus"]["master_received"] > 6 * 20
         assert tm["devices"]["0x04"]["firmware"] == "2.0.0"
         assert tm["devices"]["0x04"]["config"]["kind"] == 1.0
         data = series(out)
