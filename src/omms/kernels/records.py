@@ -1,6 +1,6 @@
 """The records that kernels take and return: typed, immutable, named.
 
-(Over 400 lines on purpose: every record of the hot path in one place, each field with
+(Longer than 600 lines on purpose: every record of the hot path in one place, each field with
 its unit; declarations only, no logic.)
 
 Each record is a ``typing.NamedTuple``. Numba passes them by value and reads

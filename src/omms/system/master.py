@@ -18,6 +18,11 @@ board's ADC codes (SENSOR_REPORT). Each tick (docs/protocol.md, "A tick") it
 Its time comes from a clock (omms.system.clock): the wall clock of a real-time loop, which
 skips a tick that is late rather than running it in a burst, or the simulator's in a
 lockstep run. It records each tick for the time series and ``timing.json``.
+
+(Longer than 600 lines: :class:`Master` is one state machine, start-up and calibration, the
+exchange with its resends, the tick and the loop, over one state: the links, the requests
+outstanding, the encoder tracks and the log. Split into modules, each part would take all of
+that state as arguments.)
 """
 from __future__ import annotations
 
