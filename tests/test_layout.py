@@ -95,7 +95,7 @@ def test_the_walk_finds_the_imports_it_should():
     """The reader itself: known edges are there (a reader that saw nothing would pass all)."""
     assert "omms.kernels.tick" in GRAPH["omms.kernels.loop"]
     assert "omms.sim.simulation" in GRAPH["omms"]
-    assert any(t.startswith("omms.scenario") for t in GRAPH["omms.cli"])
+    assert any(t.startswith("omms.scenario") for t in GRAPH["omms.cli.run"])
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
 
 
