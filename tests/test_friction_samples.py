@@ -36,7 +36,7 @@ def test_slip_samples_have_unit_variance_and_the_stated_correlation():
     T = 0.01
     n = 200_000
     s = draw_friction_samples(spec, n, np.random.default_rng(3), T,
-                              engine.get("compiled").plant.ou_filter)
+                              ou_filter=engine.get("compiled").plant.ou_filter)
     assert s.shape == (n, 6)
     for j in range(6):
         c = s[:, j]
@@ -49,7 +49,7 @@ def test_slip_samples_have_unit_variance_and_the_stated_correlation():
 def test_the_same_generator_gives_the_same_samples_on_both_engines():
     spec = DisturbanceSpec(friction="slip")
     a = draw_friction_samples(spec, 3000, np.random.default_rng(5), 0.01,
-                              engine.get("compiled").plant.ou_filter)
+                              ou_filter=engine.get("compiled").plant.ou_filter)
     b = draw_friction_samples(spec, 3000, np.random.default_rng(5), 0.01)
     assert np.array_equal(a, b)
     assert b[0].tolist() == np.random.default_rng(5).standard_normal(6).tolist()

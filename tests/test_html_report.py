@@ -27,7 +27,8 @@ ARTIFACTS = os.environ.get("OMMS_TEST_ARTIFACTS") or os.path.join(os.path.dirnam
                                                                   "artifacts")
 #: A full-length paper run's report must stay under this (the brief: about 10 MB).
 MAX_BYTES = 10e6
-#: The figures of a run page (omms.html.PLOTS and the top view).
+#: The figures of a run page (omms.figures.spec's Figs. 10-27, as omms.html.PLOTS, and the
+#: top view).
 RUN_PLOTS = ["plot-fig10-12", "plot-fig13", "plot-fig14", "plot-fig15", "plot-fig16",
              "plot-fig17", "plot-fig18", "plot-fig19", "plot-fig20", "plot-fig21",
              "plot-fig22", "plot-fig23", "plot-fig24", "plot-fig25", "plot-fig26",
@@ -103,10 +104,14 @@ def _assert_no_errors(log: list[dict]) -> None:
 
 
 def _traces_per_plot(driver) -> dict[str, int]:
-    """Drawn traces (SVG groups of scatter or bar traces) in each plot of the page."""
+    """Drawn traces in each chart of the page: SVG groups of scatter or bar traces of a
+    plotly figure, series with a drawn element of an inline SVG chart (omms.html.svg)."""
     return driver.execute_script(
         "var out = {}; document.querySelectorAll('.js-plotly-plot').forEach(function(gd){"
         " out[gd.id] = gd.querySelectorAll('.scatterlayer .trace, .barlayer .trace').length;"
+        "}); document.querySelectorAll('svg.chart').forEach(function(svg){"
+        " out[svg.id] = Array.from(svg.querySelectorAll('g.series')).filter(function(g){"
+        "   return g.children.length > 0; }).length;"
         "}); return out;")
 
 
@@ -205,15 +210,17 @@ def test_run_report_in_chromium(driver, runs):
 
 def test_sensors_and_observer_plots_in_chromium(driver, runs):
     """The realistic run (hardware sensors, observer) adds measured against true errors
-    and the estimates against the true disturbance."""
+    and the estimates against the true disturbance: the PNGs' own figures
+    (omms.figures.sensing), under their names."""
     path = write_report([runs["realistic"]], os.path.join(runs["realistic"], "r.html"))
     page = _open(driver, path)
     _assert_no_errors(page["log"])
     traces = _traces_per_plot(driver)
-    for extra in ("plot-meas_eo", "plot-meas_e", "plot-observer"):
+    for extra in ("plot-sensors_eo", "plot-sensors_e", "plot-observer_taud",
+                  "plot-observer_fd"):
         assert traces.get(extra, 0) > 0, traces
     names = driver.execute_script(
-        "return document.getElementById('plot-meas_e').data.map(function(t){return t.name;})")
+        "return document.getElementById('plot-sensors_e').data.map(function(t){return t.name;})")
     assert any("measured" in n for n in names) and any("true" in n for n in names)
     # Section 5.2's bounds, measured and true, where the run's summary has them.
     with open(os.path.join(runs["realistic"], "summary.json")) as fh:
@@ -267,6 +274,9 @@ def test_batch_report_in_chromium(driver, tmp_path):
     assert "robot.platform.m" in header
     assert driver.execute_script("return document.querySelectorAll('table.runs tbody tr')"
                                  ".length") == 3
+    # A table and small inline SVG charts: no plotly.js (4.8 MB) on this page.
+    assert driver.execute_script("return typeof Plotly") == "undefined"
+    assert os.path.getsize(path) < 1e6
     _assert_offline(driver, path)
     _screenshot(driver, "report_batch.png", "histograms")
 
@@ -305,6 +315,8 @@ def test_compare_folder_report(tmp_path):
         text = fh.read()
     assert "paper_unknown" in text and 'id="bars-0"' in text
     assert "keeps no time series" in text
+    # Its bars are inline SVG: no script at all, no plotly.js.
+    assert "<script" not in text and os.path.getsize(path) < 200e3
 
 
 def test_compare_html_overlays_the_runs_it_holds_in_memory(tmp_path, capsys):

@@ -18,6 +18,7 @@ import re
 import shutil
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
 
 import pytest
 
@@ -68,9 +69,45 @@ def _read(path: str) -> str:
         return fh.read()
 
 
-def _figures(text: str) -> list[dict]:
-    blob = text[text.index('id="omms-figures">') + len('id="omms-figures">'):]
-    return json.loads(blob[:blob.index("</script>")])
+_SVG = "{http://www.w3.org/2000/svg}"
+
+
+def _value(v: str):
+    """A ``data-x``/``data-y`` attribute: a number, else the text (a category)."""
+    try:
+        return float(v)
+    except ValueError:
+        return v
+
+
+def _charts(text: str) -> list[dict]:
+    """The page's inline SVG charts (omms.html.svg), read from their elements: per chart
+    its id, its axes' log flags, each series by name (kind, symbol, the points' x and y)
+    and the reference lines (axis, value, legend name, drawn position)."""
+    out = []
+    for m in re.finditer(r'<svg class="chart".*?</svg>', text, re.S):
+        root = ET.fromstring(m.group(0))
+        ax = root.find(f"{_SVG}g[@class='axes']")
+        series = {}
+        for g in root.iter(f"{_SVG}g"):
+            if g.get("class") != "series":
+                continue
+            xs, ys = [], []
+            for el in g.iter():
+                if el.get("class") == "pt":
+                    xs.append(_value(el.get("data-x")))
+                    ys.append(_value(el.get("data-y")))
+                elif el.get("class") == "line":
+                    xs, ys = json.loads(el.get("data-x")), json.loads(el.get("data-y"))
+            series[g.get("data-name")] = {"kind": g.get("data-kind"), "x": xs, "y": ys,
+                                          "symbol": g.get("data-symbol")}
+        refs = [{"axis": ln.get("data-axis"), "value": float(ln.get("data-value")),
+                 "name": ln.get("data-name"), "y1": float(ln.get("y1"))}
+                for ln in root.iter(f"{_SVG}line") if ln.get("class") == "ref"]
+        out.append({"id": root.get("id"), "xlog": ax.get("data-xlog") == "1",
+                    "ylog": ax.get("data-ylog") == "1", "axes": dict(ax.attrib),
+                    "series": series, "refs": refs})
+    return out
 
 
 def _table(text: str, cls: str) -> list[list[str]]:
@@ -107,34 +144,36 @@ def test_report_of_a_study(study, tmp_path, capsys):
     assert main(["report", study, "--out", out]) == 0
     assert capsys.readouterr().out.strip() == out
     text = _read(out)
-    figs = {f["id"]: f for f in _figures(text)}
+    figs = {f["id"]: f for f in _charts(text)}
     assert list(figs) == _expected_figures(study)
+    # A few tables and inline SVG charts: no script, no plotly.js (4.8 MB).
+    assert "<script" not in text and os.path.getsize(out) < 300e3
     # The history: every trial, the best so far, the line at 1; log y when the
     # objectives span more than a decade.
     rows = _trials(study)
     values = [float(r["objective"]) for r in rows]
     hist = figs["tune-history"]
-    names = [t["name"] for t in hist["data"]]
+    names = list(hist["series"]) + [r["name"] for r in hist["refs"]]
     assert "best so far" in names and "trial" in names
     assert any(n.startswith("1: every bound held") for n in names)
-    assert [s["y0"] for s in hist["layout"]["shapes"]] == [1.0]
-    drawn = sorted(x for t in hist["data"] if t["name"] in ("trial", f"a run failed or "
-                                                           f"stopped early ({FAILURE:g})")
+    assert [(r["axis"], r["value"]) for r in hist["refs"]] == [("y", 1.0)]
+    drawn = sorted(x for name, t in hist["series"].items()
+                   if name in ("trial", f"a run failed or stopped early ({FAILURE:g})")
                    for x in t["x"])
     assert drawn == sorted(int(r["number"]) for r in rows)
-    best = next(t for t in hist["data"] if t["name"] == "best so far")
-    assert best["y"][-1] == pytest.approx(min(values))
-    assert (hist["layout"]["yaxis"].get("type") == "log") == (max(values) > 10 * min(values))
+    best = hist["series"]["best so far"]
+    assert best["kind"] == "line" and best["y"][-1] == pytest.approx(min(values))
+    assert hist["ylog"] == (max(values) > 10 * min(values))
     # One scatter per parameter: the trials' values against their objectives.
     for p in PARAMS:
         fig = figs["tune-param-" + re.sub(r"[^0-9A-Za-z]", "-", p)]
-        trial = next(t for t in fig["data"] if t["name"] == "trial")
+        trial = fig["series"]["trial"]
         pts = sorted(zip(trial["x"], trial["y"]))
         want = sorted((float(r[p]), float(r["objective"])) for r in rows
                       if float(r["objective"]) < FAILURE)
         assert [x for pt in pts for x in pt] == pytest.approx([x for pt in want for x in pt])
         vals = [float(r[p]) for r in rows]
-        assert (fig["layout"]["xaxis"].get("type") == "log") == (max(vals) > 10 * min(vals))
+        assert fig["xlog"] == (max(vals) > 10 * min(vals))
     # The validation table: validation.json's numbers, as the page formats them.
     val = _json(study, "validation.json")
     cols = (val["tuning"], val["untuned_holdout"], val["holdout"])
@@ -150,8 +189,7 @@ def test_report_of_a_study(study, tmp_path, capsys):
     assert [int(r[0]) for r in trials] == [int(r["number"]) for r in
                                            sorted(rows, key=lambda r: float(r["objective"]))]
     assert trials[0][2] == _g(min(values))
-    # Offline: no script, stylesheet or image from a network (an "http" inside the
-    # embedded plotly.js is its own text, not a fetch).
+    # Offline: no script, stylesheet or image from a network.
     for tag in re.findall(r"<(?:script|link|img|iframe)\b[^>]*>", text, flags=re.I):
         assert not re.search(r"""(?:src|href)\s*=\s*["']?\s*(?:https?:)?//""", tag, re.I), tag
     assert "No validation.json" not in text
@@ -165,7 +203,7 @@ def test_tune_html_flag(study, tmp_path, capsys):
     path = os.path.join(folder, "report.html")
     assert f"omms: report: {path}" in cap.err.splitlines()
     assert cap.out.strip() == os.path.join(folder, "best.toml")
-    assert [f["id"] for f in _figures(_read(path))] == _expected_figures(folder)
+    assert [f["id"] for f in _charts(_read(path))] == _expected_figures(folder)
 
 
 def test_study_without_trials_csv_is_one_line(study, tmp_path, capsys):
@@ -206,12 +244,12 @@ def test_missing_optional_files_are_said(gone, study, tmp_path):
         assert "Importance: no summary.json in this folder." in text
     else:
         assert "Importance: skipped: 4 complete trials, fewer than 5." in text
-    figs = {f["id"]: f for f in _figures(text)}
+    figs = {f["id"]: f for f in _charts(text)}
     assert "tune-importance" not in figs
-    hist = {t["name"]: t for t in figs["tune-history"]["data"]}
+    hist = figs["tune-history"]["series"]
     failed = hist[f"a run failed or stopped early ({FAILURE:g})"]
     assert failed["x"] == [int(rows[1]["number"])] and failed["y"] == [FAILURE]
-    assert failed["marker"]["symbol"] == "x"
+    assert failed["symbol"] == "x"
     lost = hist[f"no objective (trial FAIL), at {FAILURE:g}"]
     assert lost["x"] == [int(rows[2]["number"])] and lost["y"] == [FAILURE]
     # The trials table: the FAIL trial (no objective) last.
@@ -232,14 +270,26 @@ def test_tune_page_in_chromium(driver, study):
     traces = _traces_per_plot(driver)
     assert sorted(traces) == sorted(want)                  # every figure became a plot
     assert all(n > 0 for n in traces.values()), traces
-    n = driver.execute_script("return document.querySelectorAll('.js-plotly-plot').length")
+    n = driver.execute_script("return document.querySelectorAll('svg.chart').length")
     assert n == len(want)
-    # The line at 1 is drawn at objective 1, log axis or not.
+    assert driver.execute_script("return typeof Plotly") == "undefined"
+    # The line at 1 is drawn at objective 1, log axis or not: where the browser put the
+    # line, against where the axis (its range and box) puts 1.
     y_line, y_one = driver.execute_script(
-        "var gd = document.getElementById('tune-history'), ya = gd._fullLayout.yaxis;"
-        "var d = gd.querySelector('.shapelayer path').getAttribute('d');"
-        "return [parseFloat(d.split(',')[1]), ya._offset + ya.l2p(ya.d2l(1))];")
+        "var svg = document.getElementById('tune-history'), ax = svg.querySelector('g.axes');"
+        "var line = svg.querySelector('line.ref'), d = ax.dataset;"
+        "var u = d.ylog === '1' ? 0 : 1, lo = +d.ylo, hi = +d.yhi;"
+        "var pt = svg.createSVGPoint(); pt.x = +d.px0;"
+        "pt.y = +d.py0 + (u - lo) / (hi - lo) * (+d.py1 - +d.py0);"
+        "var s = pt.matrixTransform(svg.getScreenCTM()), r = line.getBoundingClientRect();"
+        "return [r.top + r.height / 2, s.y];")
     assert y_line == pytest.approx(y_one, abs=1.0)
+    # A trial's point says which trial it is, and links to its row of the trials table.
+    tip, href = driver.execute_script(
+        "var p = document.querySelector('#tune-history g.series[data-name=trial] .pt');"
+        "return [p.querySelector('title').textContent, p.parentNode.getAttribute('href')];")
+    assert tip.startswith("trial ") and href.startswith("#trial-")
+    assert driver.execute_script("return !!document.getElementById(arguments[0])", href[1:])
     # The validation table has a row per bound and the objective, saturation, chattering
     # and failed runs.
     rows = driver.execute_script("return document.querySelectorAll('table.validation tbody tr')"

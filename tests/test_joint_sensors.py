@@ -105,7 +105,7 @@ def test_pot_quantisation_within_half_lsb_and_round_trip():
 
 def test_linearity_error_shape():
     """Oracle: lin * cos(2 pi u) of full scale: +lin at the ends and -lin at mid-travel."""
-    ch = js.adc_channel(0.0, 1.0, 5.0, 10, 0.0, 0.01)
+    ch = js.adc_channel(0.0, 1.0, 5.0, 10, noise_lsb=0.0, linearity=0.01)
     assert adc.pot_voltage(0.0, ch) == pytest.approx(0.05)
     assert adc.pot_voltage(0.5, ch) == pytest.approx(2.5 - 0.05)
     assert adc.pot_voltage(0.25, ch) == pytest.approx(1.25)

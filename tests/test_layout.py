@@ -165,3 +165,30 @@ def test_modules_are_short_or_say_why(module):
     assert f"longer than {LIMIT} lines" in doc.lower(), (
         f"{module} has {lines} lines: split it, or say at its top why it is "
         f"'longer than {LIMIT} lines'")
+
+
+#: Called by the loop with positional arguments (the law and plant slots' interface).
+SLOT_METHODS = {("omms.sim.laws", "control"), ("omms.envs", "control"),
+                ("omms.twin.plant", "hold"), ("omms.twin.plant", "advance")}
+
+
+def test_public_functions_take_at_most_four_positional_parameters():
+    """Beyond four, a parameter is keyword-only: a call names what it sets. (The kernels are
+    exempt: numba compiles positional calls; so are the slots the loop calls.)"""
+    many = []
+    for module, path in PATHS.items():
+        if module.startswith("omms.kernels"):
+            continue
+        for node in ast.walk(ast.parse(open(path).read(), path)):
+            if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            if node.name.startswith("_") and node.name != "__init__":
+                continue
+            if (module, node.name) in SLOT_METHODS:
+                continue
+            names = [a.arg for a in node.args.posonlyargs + node.args.args]
+            if names and names[0] in ("self", "cls"):
+                names = names[1:]
+            if len(names) > 4:
+                many.append(f"{module}.{node.name} ({len(names)})")
+    assert not many, "more than four positional parameters: " + ", ".join(many)

@@ -352,8 +352,8 @@ def test_fig29_snapshots_do_not_overlap(full):
     assert rows[0] == 0 and rows[-1] == full.t.size - 1        # the start and the end
     pl, arm = full.scenario.robot.platform, full.scenario.robot.arm
     first = plotting.robot_outline(full["X_C"][0], full["Y_C"][0], full["Phi_C"][0],
-                                   [full[f"theta{i}"][0] for i in (1, 2, 3)], pl.L, pl.r,
-                                   (arm.L1, arm.L2, arm.L3))
+                                   [full[f"theta{i}"][0] for i in (1, 2, 3)], L=pl.L, r=pl.r,
+                                   links=(arm.L1, arm.L2, arm.L3))
     assert np.allclose(boxes[0], outline_box(first))
 
 
@@ -420,8 +420,8 @@ def test_robot_outline_matches_end_effector(run3):
     for k in (0, len(run3.t) - 1):
         th = [run3[f"theta{i}"][k] for i in (1, 2, 3)]
         platform, wheels, arm = plotting.robot_outline(
-            run3["X_C"][k], run3["Y_C"][k], run3["Phi_C"][k], th, pl.L, pl.r,
-            (a.L1, a.L2, a.L3))
+            run3["X_C"][k], run3["Y_C"][k], run3["Phi_C"][k], th, L=pl.L, r=pl.r,
+            links=(a.L1, a.L2, a.L3))
         assert np.allclose(arm[-1], [run3["X_E"][k], run3["Y_E"][k]], atol=1e-9)
         assert np.allclose(np.hypot(*(platform - arm[0]).T), pl.L)
         assert np.allclose(np.hypot(*(wheels[:, 1] - wheels[:, 0]).T), 2 * pl.r)

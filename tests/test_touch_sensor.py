@@ -158,7 +158,7 @@ def line_cases(n, seed):
         lo, hi = segs[i % 3]
         s = rng.uniform(lo, hi)
         yield ts.pose_with_error(PATH, s, rng.uniform(-0.005, 0.005), rng.uniform(-0.005, 0.005),
-                                 rng.uniform(-0.087, 0.087))
+                                 e3=rng.uniform(-0.087, 0.087))
 
 
 def true_error(q_E, g):
@@ -174,8 +174,8 @@ def test_eq47_exact_on_straight_lines_to_quantisation():
         e_true = true_error(q_E, g)
         np.testing.assert_allclose(kt.eq47(g.d_e, g.psi, R), e_true, atol=1e-14)
         np.testing.assert_allclose(ts.touch_reconstruction_error(q_E, q_E[2] + HALF_PI, TABLES,
-                                                                 SP, False), 0.0, atol=1e-14)
-        e_q = ts.touch_errors(q_E, q_E[2] + HALF_PI, TABLES, SP, np.zeros(2), 0.0, False)
+                                                                 SP, compensate=False), 0.0, atol=1e-14)
+        e_q = ts.touch_errors(q_E, q_E[2] + HALF_PI, TABLES, SP, noise=np.zeros(2), kappa=0.0, compensate=False)
         d = np.abs(e_q - e_true)
         assert d[2] <= 0.5 * A_LSB * (1 + 1e-9)
         assert d[0] <= R * 0.5 * A_LSB * (1 + 1e-9)
@@ -191,7 +191,7 @@ def arc_cases(n, seed):
     for i in range(n):
         lo, hi = segs[i % 2]
         yield ts.pose_with_error(PATH, rng.uniform(lo, hi), rng.uniform(-0.005, 0.005),
-                                 rng.uniform(-0.005, 0.005), rng.uniform(-0.087, 0.087))
+                                 rng.uniform(-0.005, 0.005), e3=rng.uniform(-0.087, 0.087))
 
 
 def test_eq47_error_on_arcs_is_the_derived_bias():
@@ -205,13 +205,13 @@ def test_eq47_error_on_arcs_is_the_derived_bias():
         g = contact(q_E)
         e_true = true_error(q_E, g)
         e3 = e_true[2]
-        err = ts.touch_reconstruction_error(q_E, q_E[2] + HALF_PI, TABLES, SP, False)
+        err = ts.touch_reconstruction_error(q_E, q_E[2] + HALF_PI, TABLES, SP, compensate=False)
         np.testing.assert_allclose(err, [-delta * math.sin(e3), delta * math.cos(e3), 0.0],
                                    atol=1e-13)
         assert abs(err[1]) <= delta
         np.testing.assert_allclose(ts.touch_reconstruction_error(q_E, q_E[2] + HALF_PI, TABLES,
-                                                                 SP, True), 0.0, atol=1e-13)
-        e_q = ts.touch_errors(q_E, q_E[2] + HALF_PI, TABLES, SP, np.zeros(2), 0.0, False)
+                                                                 SP, compensate=True), 0.0, atol=1e-13)
+        e_q = ts.touch_errors(q_E, q_E[2] + HALF_PI, TABLES, SP, noise=np.zeros(2), kappa=0.0, compensate=False)
         assert abs(e_q[1] - e_true[1]) <= delta + 0.5 * D_LSB + 0.1 * R * A_LSB
 
 
@@ -227,9 +227,9 @@ def test_eq47_error_near_junctions_is_bounded():
     for j in J[1:5]:
         for s in np.linspace(j - 0.03, j + 0.03, 31):
             q_E = ts.pose_with_error(PATH, s, 0.0, rng.uniform(-0.003, 0.003),
-                                     rng.uniform(-0.05, 0.05))
+                                     e3=rng.uniform(-0.05, 0.05))
             for c, comp in enumerate((False, True)):
-                err = ts.touch_reconstruction_error(q_E, q_E[2] + HALF_PI, TABLES, SP, comp)
+                err = ts.touch_reconstruction_error(q_E, q_E[2] + HALF_PI, TABLES, SP, compensate=comp)
                 worst[c] = np.maximum(worst[c], np.abs(err))
     assert worst[0, 2] <= 1.05 * tilt and worst[0, 2] >= 0.9 * tilt
     assert worst[1, 2] <= 1.05 * tilt
@@ -283,14 +283,14 @@ def test_along_track_error_is_not_observable_and_shift_reference_restores_it():
     readings, while their e1 relative to R(t) differ by 50 mm.  Given R*'s arc length,
     shift_reference gives Eq. 19 relative to R(t) exactly (lines, and arcs with the
     compensated reconstruction)."""
-    qa = ts.pose_with_error(PATH, 0.10, 0.0, 0.002, 0.03)
-    qb = ts.pose_with_error(PATH, 0.15, 0.0, 0.002, 0.03)
+    qa = ts.pose_with_error(PATH, 0.10, 0.0, 0.002, e3=0.03)
+    qb = ts.pose_with_error(PATH, 0.15, 0.0, 0.002, e3=0.03)
     ga, gb = contact(qa), contact(qb)
     np.testing.assert_allclose([ga.d_e, ga.psi], [gb.d_e, gb.psi], atol=1e-15)
     q_R = np.array([float(v) for v in PATH.at_arclength(0.12)[:3]])
     ea, eb = tracking_error(q_R, qa), tracking_error(q_R, qb)
     assert ea[0] - eb[0] == pytest.approx(0.05 * math.cos(0.03), abs=1e-12)
-    for q_E, s_R in ((qa, 0.12), (ts.pose_with_error(PATH, 0.6, 0.0, -0.002, -0.04), 0.63)):
+    for q_E, s_R in ((qa, 0.12), (ts.pose_with_error(PATH, 0.6, 0.0, -0.002, e3=-0.04), 0.63)):
         g = contact(q_E)
         e_touch = kt.eq47_compensated(g.d_e, g.psi, R, B, g.kappa_Rs)
         e_R = ts.shift_reference(e_touch, TABLES[0], g.s_Rs, s_R)
@@ -300,20 +300,20 @@ def test_along_track_error_is_not_observable_and_shift_reference_restores_it():
 
 def test_slider_out_of_stroke_is_flagged_and_saturates():
     """e2 = 30 mm puts the pivot beyond the 50 mm stroke centred on d_e = -r."""
-    q_E = ts.pose_with_error(PATH, 0.1, 0.0, 0.03, 0.0)
+    q_E = ts.pose_with_error(PATH, 0.1, 0.0, 0.03, e3=0.0)
     g = contact(q_E)
     assert not g.ok
     rd = kt.readings(g.d_e, g.psi, SP, 0.0, 0.0)
     assert rd[0] == pytest.approx(-R + 0.025 - D_LSB)
-    assert contact(ts.pose_with_error(PATH, 0.1, 0.0, 0.02, 0.0)).ok
+    assert contact(ts.pose_with_error(PATH, 0.1, 0.0, 0.02, e3=0.0)).ok
 
 
 def test_noise_is_seeded_and_reproducible():
-    q_E = ts.pose_with_error(PATH, 0.5, 0.0, 0.001, 0.02)
+    q_E = ts.pose_with_error(PATH, 0.5, 0.0, 0.001, e3=0.02)
     n1 = ts.draw_touch_noise(300, np.random.default_rng(42))
     n2 = ts.draw_touch_noise(300, np.random.default_rng(42))
     n3 = ts.draw_touch_noise(300, np.random.default_rng(43))
-    run = [np.array([ts.touch_errors(q_E, q_E[2] + HALF_PI, TABLES, SP, n, 0.0, False)
+    run = [np.array([ts.touch_errors(q_E, q_E[2] + HALF_PI, TABLES, SP, noise=n, kappa=0.0, compensate=False)
                      for n in ns]) for ns in (n1, n2, n3)]
     np.testing.assert_array_equal(run[0], run[1])
     assert not np.array_equal(run[0], run[2])
@@ -346,7 +346,7 @@ def test_hot_functions_compile_with_numba_and_agree():
     rng = np.random.default_rng(9)
     for s in (0.05, 0.3, 0.31, 0.9, 1.5, 2.01, 2.3):
         q_E = ts.pose_with_error(PATH, s, rng.uniform(-0.002, 0.002), rng.uniform(-0.003, 0.003),
-                                 rng.uniform(-0.05, 0.05))
+                                 e3=rng.uniform(-0.05, 0.05))
         phi3 = q_E[2] + HALF_PI
         noise = rng.standard_normal(2)
         g_nb = nb.contact(tuple(q_E), phi3, TABLES, SP)
@@ -363,14 +363,14 @@ def test_hot_functions_compile_with_numba_and_agree():
             else:
                 e_nb = nb.eq47(rd_nb[0], rd_nb[1], R)
                 rec_nb = nb.eq47(g_nb.d_e, g_nb.psi, R)
-            np.testing.assert_allclose(e_nb, ts.touch_errors(q_E, phi3, TABLES, SP, noise, 3.3,
-                                                             comp), rtol=0, atol=1e-13)
+            np.testing.assert_allclose(e_nb, ts.touch_errors(q_E, phi3, TABLES, SP, noise=noise, kappa=3.3,
+                                                             compensate=comp), rtol=0, atol=1e-13)
             # touch_reconstruction_error is rec - Eq. 19 relative to R*
             e_true = tracking_error([g_nb.X_Rs, g_nb.Y_Rs, g_nb.Phi_Rs], q_E)
             d = np.array(rec_nb) - e_true
             d[2] = endeffector.wrap_angle(d[2])
             np.testing.assert_allclose(
-                d, ts.touch_reconstruction_error(q_E, phi3, TABLES, SP, comp), rtol=0,
+                d, ts.touch_reconstruction_error(q_E, phi3, TABLES, SP, compensate=comp), rtol=0,
                 atol=1e-13)
         x, y = q_E[0] + 0.01 * math.cos(phi3), q_E[1] + 0.01 * math.sin(phi3)
         for table in TABLES:

@@ -42,6 +42,14 @@ class ConfigError(ValueError):
         return (type(self), (self.path, self.reason))
 
 
+def one_line(exc: BaseException) -> str:
+    """An error as one line of text (a table's cell, a message): a ConfigError as its message
+    (``FIELD: reason``), another exception as ``Type: message``; line breaks and runs of
+    spaces made one space, at most 500 characters."""
+    text = str(exc) if isinstance(exc, ConfigError) else f"{type(exc).__name__}: {exc}"
+    return " ".join(text.split())[:500]
+
+
 Check = Callable[[Any], "str | None"]
 
 
@@ -97,7 +105,7 @@ def one_of(*choices: str) -> Check:
 
 
 def param(default: Any, unit: str = "", source: str = "", check: Check | None = None,
-          doc: str = "") -> Any:
+          *, doc: str = "") -> Any:
     """Declare a dataclass field with its unit, source and check."""
     md = {"unit": unit, "source": source, "check": check, "doc": doc}
     if isinstance(default, (list, dict)):

@@ -219,7 +219,7 @@ def claims(result) -> list[dict]:
                          paper, _round(m), unit, 0.9 * paper <= m <= 1.01 * paper,
                          "max |f_d| over the run within [0.90, 1.01] x the paper's bound"))
 
-    def after_transient(cid, text, paper, unit, what, names, measure, note):
+    def after_transient(cid, text, paper, unit, *, what, names, measure, note):
         """A claim on the samples after the transient (and a 1 s average of them)."""
         if ends < AFTER_TRANSIENT_RUN:
             return _too_short(cid, text, paper, unit, ends, AFTER_TRANSIENT_RUN)
@@ -230,23 +230,23 @@ def claims(result) -> list[dict]:
 
     cl.append(after_transient(
         "tau_range", "Fig. 13: tau_M converges to constant values within +-2 N m", 2.0, "N m",
-        "", (), lambda: max(result.stats(f"tau{i}")[1] for i in (1, 2, 3)),
-        "max |tau_M| after the transient <= 2"))
+        what="", names=(), measure=lambda: max(result.stats(f"tau{i}")[1] for i in (1, 2, 3)),
+        note="max |tau_M| after the transient <= 2"))
     cl.append(after_transient(
         "mu_range", "Fig. 14: mu converges to constant values within +-0.01 rad/s^2", 0.01,
-        "rad/s^2", "mu", ("mu1", "mu2", "mu3"),
-        lambda: max(result.stats(f"mu{i}")[1] for i in (1, 2, 3)),
-        "max |mu| after the transient <= 0.01"))
+        "rad/s^2", what="mu", names=("mu1", "mu2", "mu3"),
+        measure=lambda: max(result.stats(f"mu{i}")[1] for i in (1, 2, 3)),
+        note="max |mu| after the transient <= 0.01"))
     raw = max(result.stats(f"u{i}")[1] for i in (1, 2, 3))
     cl.append(after_transient(
-        "u_average_range", "Fig. 15: the average of u converges within +-24 V", 24.0, "V", "",
-        (), lambda: max(result.average_maxabs(f"u{i}", nav) for i in (1, 2, 3)),
-        f"1 s moving average after the transient; the raw max |u| is {raw:.1f} V"))
+        "u_average_range", "Fig. 15: the average of u converges within +-24 V", 24.0, "V", what="",
+        names=(), measure=lambda: max(result.average_maxabs(f"u{i}", nav) for i in (1, 2, 3)),
+        note=f"1 s moving average after the transient; the raw max |u| is {raw:.1f} V"))
     cl.append(after_transient(
         "eta_average_range", "Fig. 16: the average of eta converges within +-0.2 m/s^2", 0.2,
-        "m/s^2", "eta", ("eta1", "eta2", "eta3"),
-        lambda: max(result.average_maxabs(f"eta{i}", nav) for i in (1, 2, 3)),
-        "1 s moving average after the transient"))
+        "m/s^2", what="eta", names=("eta1", "eta2", "eta3"),
+        measure=lambda: max(result.average_maxabs(f"eta{i}", nav) for i in (1, 2, 3)),
+        note="1 s moving average after the transient"))
 
     def residual(names, scale, unit):
         vals = ", ".join(f"{n} {scale * result.stats(n)[1]:.3g}" for n in names)

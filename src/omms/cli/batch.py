@@ -8,8 +8,13 @@ import time
 
 from ..io import outdir
 from ..model.kinds import RunStatus
-from .common import html_argument, html_report, parallel_arguments, require_plants, \
-    scenario_arguments
+from .common import (
+    html_argument,
+    html_report,
+    parallel_arguments,
+    require_plants,
+    scenario_arguments,
+)
 from .progress import Line, bar
 
 
@@ -59,7 +64,7 @@ def command(args) -> int:
     except BatchStopped as exc:
         say(f"batch stopped: {exc}")
         return 1
-    failed = sum(1 for r in rows if r["status"] == "failed")
+    failed = sum(1 for r in rows if r["status"] == RunStatus.FAILED)
     early = sum(1 for r in rows if RunStatus.of(r["status"]) not in (RunStatus.COMPLETED,
                                                                      RunStatus.FAILED))
     el = time.perf_counter() - t0

@@ -2,7 +2,9 @@
 
 * :mod:`~omms.figures.draw`: what they share (envelope decimation, the figure grid, files);
 * :mod:`~omms.figures.guides`: the bounds, expected values and instants a claim checks;
-* :mod:`~omms.figures.series`: the table of the time-series figures (Figs. 10-27);
+* :mod:`~omms.figures.spec`: the one declaration of the time-series figures (Figs. 10-27) and
+  the guides of their claims, which the PNGs and the HTML pages (omms.html.plots) both draw;
+* :mod:`~omms.figures.series`: that spec drawn with matplotlib;
 * :mod:`~omms.figures.motion`: the top views (Figs. 28-29);
 * :mod:`~omms.figures.sensing`: measured against true, the observer against the truth;
 * :mod:`~omms.figures.overlay`: several runs side by side (omms compare);

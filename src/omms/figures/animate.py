@@ -171,7 +171,7 @@ def _top_frames(result, rows):
     def outline(k):
         return robot_outline(result["X_C"][k], result["Y_C"][k], result["Phi_C"][k],
                              [result[f"theta{i}"][k] for i in (1, 2, 3)],
-                             pl.L, pl.r, (am.L1, am.L2, am.L3))
+                             L=pl.L, r=pl.r, links=(am.L1, am.L2, am.L3))
 
     ax.plot(px, py, "k--", lw=0.8, label="reference path")
     trace_e, = ax.plot([], [], "r-", lw=1.0, label="E")
@@ -303,7 +303,7 @@ def _write_mp4(path, frames, fps):
 
 
 def animate_run(run_dir: str, view: str = "top", speedup: float = 20.0, fps: float = 10.0,
-                fmt: str = "gif", progress=None, warn=None) -> str:
+                *, fmt: str = "gif", progress=None, warn=None) -> str:
     """Write the animation of the run in ``run_dir``; returns the file's path.
 
     Parameters

@@ -34,7 +34,7 @@ def _builders(ctx: Context) -> Iterator[tuple[str, Callable]]:
             yield spec.name, (lambda spec=spec: render(spec, ctx))
 
 
-def make_figures(result, folder=None, formats=("png",), dpi: float = DPI, claims=None,
+def make_figures(result, folder=None, formats=("png",), dpi: float = DPI, *, claims=None,
                  names=None):
     """The Section 5.1 figures of a run (Figs. 10-29), each drawing what its claim checks,
     and, for runs with sensors or a disturbance observer, measured against true.
@@ -88,5 +88,5 @@ def make_figures(result, folder=None, formats=("png",), dpi: float = DPI, claims
     written = []
     for stem, build in chosen:
         # one figure at a time: drawn, written, dropped
-        written += save(build(), folder, stem, formats, dpi)
+        written += save(build(), folder, stem, formats, dpi=dpi)
     return written

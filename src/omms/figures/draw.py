@@ -18,6 +18,7 @@ from matplotlib.collections import PolyCollection
 from matplotlib.figure import Figure
 
 from ..config import ConfigError
+from ..model.kinds import RunStatus
 
 __all__ = ["MAX_POINTS", "DPI", "FORMATS", "MM", "DEG", "envelope", "new_figure", "save",
            "write_png", "legend_above", "check_formats", "window_rows", "window_note",
@@ -93,7 +94,7 @@ def envelope(t, y, max_points: int = MAX_POINTS):
 # ---------------------------------------------------------------------------
 
 def new_figure(nrows: int = 1, detail: bool = False, width: float | None = None,
-               height: float | None = None, legends_above: bool = False):
+               height: float | None = None, *, legends_above: bool = False):
     """A pyplot-free Agg figure of ``nrows`` stacked panels, and its axes.
 
     Parameters
@@ -182,7 +183,7 @@ def check_formats(formats, field: str = "formats") -> tuple[str, ...]:
 _METADATA = {"svg": {"Date": None}, "pdf": {"CreationDate": None}}
 
 
-def save(fig: Figure, folder: str, stem: str, formats=("png",), dpi: float = DPI) -> list[str]:
+def save(fig: Figure, folder: str, stem: str, formats=("png",), *, dpi: float = DPI) -> list[str]:
     """Write ``fig`` as ``stem.<format>`` for each of ``formats`` into ``folder``.
 
     PNG at ``dpi`` dots per inch (:func:`write_png`); SVG and PDF as vector files through
@@ -260,7 +261,7 @@ def window_note(t: np.ndarray, window: float | None) -> str:
 
 def run_tag(result) -> str:
     """``[scenario name]``, flagged when the run stopped early."""
-    if result.status == "completed":
+    if RunStatus.of(result.status) is RunStatus.COMPLETED:
         return f"[{result.scenario.name}]"
     return f"[{result.scenario.name}; run stopped early at t = {result.t[-1]:g} s]"
 
@@ -276,7 +277,7 @@ def darker(colour, factor: float = 0.6):
     return (r * factor, g * factor, b * factor)
 
 
-def plot_trace(ax, t: np.ndarray, y: np.ndarray, label: str, colour=None,
+def plot_trace(ax, t: np.ndarray, y: np.ndarray, label: str, *, colour=None,
                alpha: float = 1.0, band_alpha: float = 0.3, lw: float = 0.9,
                zorder: float = 2.0) -> str:
     """Draw one trace on ``ax``; returns its colour.

@@ -126,5 +126,5 @@ def overlay_figures(results, folder=None, formats=("png",), dpi: float = DPI):
     names = []
     for spec in OVERLAYS:
         names += save(overlay_figure(spec, results), folder, os.path.splitext(spec.filename)[0],
-                      formats, dpi)
+                      formats, dpi=dpi)
     return names

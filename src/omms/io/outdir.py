@@ -279,7 +279,7 @@ def _refusal(path: str, h: Holding, kind: str, ids: tuple) -> str | None:
     return None
 
 
-def prepare(out: str | None, name: str, kind: str, scenarios, force: bool = False,
+def prepare(out: str | None, name: str, kind: str, scenarios, *, force: bool = False,
             source: str | None = None, suffix: str = "", log=None) -> str:
     """The folder a run writes to, checked, cleared of omms's old files and marked.
 
@@ -420,7 +420,7 @@ def _gb(n: float) -> str:
 
 
 def check_size(steps: int, out: str | None, field: str = "sim.duration",
-               csv: bool = True, runs: int = 1, figures: bool = True) -> tuple[int, int]:
+               csv: bool = True, *, runs: int = 1, figures: bool = True) -> tuple[int, int]:
     """Refuse a run whose memory or files do not fit; returns :func:`estimate_size`.
 
     ``steps`` control periods per run, ``runs`` runs held at once (omms compare);

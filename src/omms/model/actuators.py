@@ -27,7 +27,7 @@ __all__ = ["ActuatorSpec", "joint_torque_limit"]
 
 
 def joint_torque_limit(power_w: float = 50.8, voltage_v: float = 24.0, gear: float = 144.0,
-                       k_t: float = 7.2e-2, efficiency: float = 0.7) -> float:
+                       k_t: float = 7.2e-2, *, efficiency: float = 0.7) -> float:
     """Continuous joint torque (N m) of a geared DC motor at its rated current.
 
     Rated current ``P/V``, output torque ``gear * k_t * I * efficiency``.  The

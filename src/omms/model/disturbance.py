@@ -65,7 +65,7 @@ class DisturbanceSpec:
 
 
 def draw_friction_samples(spec: DisturbanceSpec, n_steps: int, rng: np.random.Generator,
-                          dt: float = 0.01, ou_filter=None) -> np.ndarray:
+                          dt: float = 0.01, *, ou_filter=None) -> np.ndarray:
     """Normalised friction samples ``(n_steps, 6)`` in [-1, 1], one row per control period.
 
     Columns 0-2 scale ``f_M``, columns 3-5 scale ``f_A``.  Models that are not

@@ -177,7 +177,7 @@ def claims_markdown(summary: dict) -> str:
 
 
 def write_run(scenario: Scenario, out: str, figures: bool = True, progress=None,
-              write_progress=None, parquet: bool = False, figure_formats=("png",)) -> dict:
+              *, write_progress=None, parquet: bool = False, figure_formats=("png",)) -> dict:
     """Simulate ``scenario`` and write its run folder ``out`` (:func:`write_result`).
 
     ``scenario.toml`` first, so that a run that fails leaves the scenario that failed;
@@ -197,7 +197,7 @@ def write_run(scenario: Scenario, out: str, figures: bool = True, progress=None,
 
 
 def write_result(result: SimulationResult, out: str, figures: bool = True,
-                 write_progress=None, parquet: bool = False, figure_formats=("png",)) -> dict:
+                 write_progress=None, *, parquet: bool = False, figure_formats=("png",)) -> dict:
     """Write a run's ``scenario.toml``, ``timeseries.csv``, ``summary.json``, ``claims.md`` and
     (optionally) ``figures/*.png`` into folder ``out``, and what :data:`EXTRAS` adds for its
     plant: on the twin (``plant = "mujoco"``) ``experiment.md`` and Figs. 30-38, the twin

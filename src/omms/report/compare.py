@@ -156,7 +156,7 @@ def labels(scenarios: list[Scenario]) -> list[str]:
 
 
 def compare(scenarios: list[Scenario], out: str, figures: bool = True,
-            duration: float | None = None, progress=None,
+            duration: float | None = None, *, progress=None,
             names: list[str] | None = None, results: list | None = None) -> list[dict]:
     """Run ``scenarios`` and write the comparison into folder ``out``; returns the rows.
 

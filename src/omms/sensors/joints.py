@@ -40,7 +40,7 @@ def _bits(v) -> str | None:
 _bits.range = (1, 24)  # type: ignore[attr-defined]
 
 
-def adc_channel(x_min: float, x_span: float, vref: float, bits: int, noise_lsb: float,
+def adc_channel(x_min: float, x_span: float, vref: float, bits: int, *, noise_lsb: float,
                 linearity: float) -> AdcChannel:
     """An :class:`~omms.kernels.records.AdcChannel` (omms.kernels.adc).
 
@@ -130,5 +130,5 @@ class JointSensorSpec:
         """
         span = math.radians(self.pot_range_deg)
         return tuple(adc_channel(math.radians(c) - 0.5 * span + d, span, self.vref,
-                                 self.adc_bits, self.noise_lsb, self.linearity)
+                                 self.adc_bits, noise_lsb=self.noise_lsb, linearity=self.linearity)
                      for c, d in zip(self.pot_center_deg, offsets))

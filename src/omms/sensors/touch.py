@@ -134,9 +134,9 @@ class TouchSensorSpec:
         return TouchParams(
             float(self.roller_radius), float(self.roller_offset),
             adc_channel(d_mid - 0.5 * self.slider_stroke, self.slider_stroke, self.vref,
-                        self.adc_bits, self.noise_lsb, self.linearity),
+                        self.adc_bits, noise_lsb=self.noise_lsb, linearity=self.linearity),
             adc_channel(math.radians(self.bar_center_deg) - 0.5 * span, span, self.vref,
-                        self.adc_bits, self.noise_lsb, self.linearity),
+                        self.adc_bits, noise_lsb=self.noise_lsb, linearity=self.linearity),
             float(self.valid_margin_lsb))
 
 
@@ -207,7 +207,7 @@ WAVE_PIECES = 32
 
 
 def wavy_table(fine: np.ndarray, offset: float, amplitude: float, wavelength: float,
-               phase: float) -> np.ndarray:
+               *, phase: float) -> np.ndarray:
     """The curve at the lateral distance ``w(s) = offset + amplitude sin(2 pi s /
     wavelength + phase)`` (m, + left) from the curve ``fine`` at its arc length ``s``, as
     one arc a row of ``fine`` (cut short enough: :func:`subdivide_table`).
@@ -260,14 +260,14 @@ def wavy_table(fine: np.ndarray, offset: float, amplitude: float, wavelength: fl
 
 
 def laid_table(table: np.ndarray, offset: float, rotation: float, waviness: float = 0.0,
-               wavelength: float = 0.5, phase: float = 0.0) -> np.ndarray:
+               *, wavelength: float = 0.5, phase: float = 0.0) -> np.ndarray:
     """The rail as laid: ``table`` offset laterally by ``offset`` (m, + left, as
     :func:`offset_table`), wavy with amplitude ``waviness`` (m) at ``wavelength`` (m) and
     ``phase`` (rad) (:func:`wavy_table`; then ``table`` must be cut into pieces of at most
     a :data:`WAVE_PIECES`-th of the wavelength) and turned by ``rotation`` (rad) about its
     start point."""
     if waviness:
-        out = wavy_table(table, offset, waviness, wavelength, phase)
+        out = wavy_table(table, offset, waviness, wavelength, phase=phase)
     else:
         out = offset_table(table, offset) if offset else table.copy()
     if rotation:
@@ -293,15 +293,15 @@ def touch_tables(path, spec: TouchSensorSpec) -> np.ndarray:
         # the wavy rail (the tables are stacked).
         g = subdivide_table(g, spec.rail_wavelength_m / WAVE_PIECES)
     laid = laid_table(g, spec.rail_offset_mm * 1e-3, math.radians(spec.rail_rotation_deg),
-                      spec.rail_waviness_mm * 1e-3, spec.rail_wavelength_m,
-                      math.radians(spec.rail_waviness_phase_deg))
+                      spec.rail_waviness_mm * 1e-3, wavelength=spec.rail_wavelength_m,
+                      phase=math.radians(spec.rail_waviness_phase_deg))
     return np.stack((laid, offset_table(laid, -spec.roller_radius), g))
 
 
 # --------------------------------------------------------------------------- studies
 
 
-def touch_errors(p_WE, phi3_W: float, tables: np.ndarray, tp: TouchParams, noise,
+def touch_errors(p_WE, phi3_W: float, tables: np.ndarray, tp: TouchParams, *, noise,
                  kappa: float, compensate: bool) -> np.ndarray:
     """The measured tracking errors: geometry, ADC, then Eq. 47.
 
@@ -337,7 +337,7 @@ def touch_errors(p_WE, phi3_W: float, tables: np.ndarray, tp: TouchParams, noise
 
 
 def touch_reconstruction_error(q_WE, phi3_W: float, tables: np.ndarray, tp: TouchParams,
-                               compensate: bool) -> np.ndarray:
+                               *, compensate: bool) -> np.ndarray:
     """Error of Eq. 47's reconstruction for one pose, without quantisation.
 
     Parameters
@@ -398,7 +398,7 @@ def shift_reference(e_o, guide: np.ndarray, s_from: float, s_to: float) -> np.nd
                      wrap_angle(e_o[2] + hb - ha)])
 
 
-def pose_with_error(path, s: float, e1: float, e2: float, e3: float) -> np.ndarray:
+def pose_with_error(path, s: float, e1: float, e2: float, *, e3: float) -> np.ndarray:
     """``q_WE`` (m, m, rad, W) whose error relative to the path point at ``s`` (m) is ``e1..e3``.
 
     Inverse of Eq. 19: ``Phi_E = Phi_R - e3``, ``p_E = p_R - R(Phi_E) [e1, e2]``.
@@ -410,7 +410,7 @@ def pose_with_error(path, s: float, e1: float, e2: float, e3: float) -> np.ndarr
 
 
 def eq47_error_along_path(path, spec: TouchSensorSpec, s: np.ndarray, e2: float = 0.0,
-                          e3: float = 0.0, compensate: bool = False) -> np.ndarray:
+                          *, e3: float = 0.0, compensate: bool = False) -> np.ndarray:
     """Eq. 47's reconstruction error ``(len(s), 3)`` (m, m, rad) along ``path``.
 
     At each arc length ``s`` (m) E is placed with error ``(0, e2, e3)`` relative to
@@ -421,8 +421,8 @@ def eq47_error_along_path(path, spec: TouchSensorSpec, s: np.ndarray, e2: float 
     tp = spec.params()
     out = np.empty((len(s), 3))
     for i, si in enumerate(s):
-        q = pose_with_error(path, float(si), 0.0, e2, e3)
-        out[i] = touch_reconstruction_error(q, q[2] + 0.5 * math.pi, tables, tp, compensate)
+        q = pose_with_error(path, float(si), 0.0, e2, e3=e3)
+        out[i] = touch_reconstruction_error(q, q[2] + 0.5 * math.pi, tables, tp, compensate=compensate)
     return out
 
 

@@ -132,7 +132,7 @@ def startup_pot_codes(scenario, x0: State, rng: np.random.Generator) -> np.ndarr
 
 
 def sensing_records(scenario, x0: State, n_samples: int, rng: np.random.Generator,
-                    planned: State | None = None):
+                    *, planned: State | None = None):
     """``(Sensing, SensorState)`` for plant state ``x0`` at power-up and a run of ``n_samples``.
 
     With hardware sensors it draws, from ``rng``, the potentiometers' power-up noise
@@ -232,7 +232,7 @@ def run_records(scenario, n: int, friction: bool = True):
     ref = _reference_table(scenario.path, int(n), T)
     rng = np.random.default_rng(scenario.seed)
     samples = draw_friction_samples(scenario.disturbance, n + 1, rng, T,
-                                    engine.get(scenario.engine).plant.ou_filter)
+                                    ou_filter=engine.get(scenario.engine).plant.ou_filter)
     if not friction:
         samples = np.zeros_like(samples)
     true = robot_record(scenario.robot)
@@ -242,7 +242,7 @@ def run_records(scenario, n: int, friction: bool = True):
     planned = initial_state(scenario)
     x0 = placed_state(scenario, planned)
     sn, ss = sensing_records(scenario, x0, n + 1, np.random.default_rng([scenario.seed, 1]),
-                             planned)
+                             planned=planned)
     servo = servo_record(scenario, sn, ctl.model)
     p_P = endeffector.target_point_local(ctl.gains.theta_d, true.L1, true.L2, true.L3)
     exact = (not sn.hardware and (ctl.model.L1, ctl.model.L2, ctl.model.L3)

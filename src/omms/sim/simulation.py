@@ -202,8 +202,8 @@ def as_scenario(scenario, seed: int | None = None, overrides=()) -> Scenario:
 
 
 def simulate(scenario: Scenario | str, progress: Callable[[float], None] | None = None,
-             duration: float | None = None, law=None,
-             stop: Callable[[np.ndarray, int, int], tuple[int, str]] | None = None, *,
+             duration: float | None = None, law=None, *,
+             stop: Callable[[np.ndarray, int, int], tuple[int, str]] | None = None,
              seed: int | None = None, overrides=()) -> SimulationResult:
     """Run the closed loop of ``scenario`` with the engine it names (``scenario.engine``).
 

@@ -272,7 +272,7 @@ class CSlave:
     BOOT (:data:`omms.system.protocol.FLAG_BOOT`); RESET clears it and never sets it.
     """
 
-    def __init__(self, address: int, kind, counts_per_rad: float, dt: float, kp: float = 0.0,
+    def __init__(self, address: int, kind, counts_per_rad: float, dt: float, *, kp: float = 0.0,
                  ki: float = 0.0, gain: float = 1.0, limit: float = 0.0, watchdog: float = 0.05,
                  ramp: bool = True):
         import math

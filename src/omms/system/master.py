@@ -87,7 +87,7 @@ class _Request:
     __slots__ = ("addr", "mtype", "payload", "answer", "accept", "tries", "seq", "sent",
                  "reply", "timeout")
 
-    def __init__(self, addr, mtype, payload=b"", answer=None, accept=None):
+    def __init__(self, addr, mtype, payload=b"", answer=None, *, accept=None):
         self.addr, self.mtype, self.payload = addr, mtype, payload
         self.answer = answer           # the answer's type (for its length on the line)
         self.accept = accept           # frame -> bool; default: from addr, of type answer
@@ -117,7 +117,7 @@ class Master:
     timing : Timing
     """
 
-    def __init__(self, scenario, links: dict, clock, duration: float, law=None, faults=None,
+    def __init__(self, scenario, links: dict, clock, duration: float, *, law=None, faults=None,
                  timing: Timing = Timing()):
         self.s = scenario
         self.links = links

@@ -149,7 +149,7 @@ def _validate(clock, wire, baud, speed, robot, bus, sensors) -> None:
 
 
 def preflight(scenario, clock: str = "lockstep", wire: str = IDEAL, baud=None,
-              speed: float = 1.0, robot: str = "sim", bus=None, sensors=None, faults: str = "",
+              *, speed: float = 1.0, robot: str = "sim", bus=None, sensors=None, faults: str = "",
               timing: Timing = Timing()):
     """Everything :func:`run_realtime` refuses, checked before anything is made: one
     ConfigError line. Returns ``(scenario on the robot's plant, FaultSpec, the line's baud
@@ -187,7 +187,7 @@ def exit_code(status: str) -> int:
 
 
 def run_realtime(scenario, out: str, duration: float | None = None, speed: float = 1.0,
-                 faults: str = "", robot: str = "sim", law=None, figures: bool = True,
+                 *, faults: str = "", robot: str = "sim", law=None, figures: bool = True,
                  progress=None, compare: bool = True, clock: str = "lockstep",
                  wire: str = IDEAL, baud: float | None = None, timing: Timing = Timing(),
                  bus: str | None = None, sensors: str | None = None,
@@ -221,8 +221,8 @@ def run_realtime(scenario, out: str, duration: float | None = None, speed: float
     realtime : bool
         With the wall clock, ask for SCHED_FIFO and locked memory.
     """
-    scenario, fspec, line_baud = preflight(scenario, clock, wire, baud, speed, robot, bus,
-                                           sensors, faults, timing)
+    scenario, fspec, line_baud = preflight(scenario, clock, wire, baud, speed=speed, robot=robot, bus=bus,
+                                           sensors=sensors, faults=faults, timing=timing)
     if law is None and scenario.controller.law:
         from ..sim import laws
         law = laws.load(scenario.controller.law)
@@ -321,7 +321,7 @@ def run_realtime(scenario, out: str, duration: float | None = None, speed: float
     rlog = _robot_log(log_path) if bus is None else None
     result = merge(scenario, master, rlog, robot=bus is None)
     result = dataclasses.replace(result, wall_time=wall)
-    tm = timing_json(master, rlog, speed, fspec, clock, wire, line_baud, rt)
+    tm = timing_json(master, rlog, speed, fspec, clock=clock, wire=wire, baud=line_baud, rt=rt)
     from ..report import json_text, write_result         # strict JSON: null if undefined
     if rlog is None or result.t.size == 0:
         summary = _master_only(result, out, master)
@@ -451,7 +451,7 @@ def _stats(v) -> dict:
             "p99": float(np.percentile(v, 99)), "max": float(v.max())}
 
 
-def timing_json(master: Master, rlog: dict | None, speed: float, faults, clock: str,
+def timing_json(master: Master, rlog: dict | None, speed: float, faults, *, clock: str,
                 wire: str, baud, rt: dict) -> dict:
     """``timing.json`` (docs/control-system.md, "What a run writes"). Times in simulated
     seconds; in a wall-clock run the wall-clock figures (``wall_*``) too."""

@@ -190,7 +190,7 @@ def _path_geoms(points) -> list[str]:
 
 def build_mjcf(robot: RobotParams, spec: TwinSpec = TwinSpec(), start=(0.0, 0.0, 0.0),
                theta0=(math.pi / 4, math.pi / 2, -math.pi / 4),
-               theta_d=(math.pi / 4, math.pi / 2, -math.pi / 4), fixed_base: bool = False,
+               *, theta_d=(math.pi / 4, math.pi / 2, -math.pi / 4), fixed_base: bool = False,
                path_points=None, voltage_limit: float = 24.0,
                joint_torque_limit: float = 15.4, arm_locked: bool = False) -> str:
     """MJCF text of the twin. Its keyframe "start" puts the platform at
