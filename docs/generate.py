@@ -339,9 +339,9 @@ def twin_table() -> str:
     tables = {n: experiment_table(run(n))[0] for n in TWIN_RUNS}
     div = run("experiment")
     head = ["signal", "paper's bound"] + [f"`{n}`" for n in TWIN_RUNS] + ["unit"]
-    lines = [f"`python docs/generate.py --only twin` (each scenario on the twin over the whole "
-             f"path, seed 0, against the same scenario on the analytic plant; max |twin - "
-             f"simulation|, truly, and in brackets as the twin's sensors measured it):", "",
+    lines = ["`python docs/generate.py --only twin` (each scenario on the twin over the whole "
+             "path, seed 0, against the same scenario on the analytic plant; max |twin - "
+             "simulation|, truly, and in brackets as the twin's sensors measured it):", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for i, (name, bound, _, unit) in enumerate(PAPER_BOUNDS):
         cells = [name, f"{bound}"]

@@ -199,3 +199,32 @@ def test_compare_labels_two_different_scenarios_of_one_name(tmp_path, capsys):
     assert "| paper#2 " in cap.out
     # The seed changes the friction draws, so the rows differ: two runs, not one twice.
     assert rows[0]["chattering_u"] != rows[1]["chattering_u"]
+
+
+# `omms ...` with plotly unimportable, as without the html extra (None in sys.modules makes
+# `import plotly` raise ModuleNotFoundError, as a missing package does).
+NO_PLOTLY = ("import sys; sys.modules['plotly'] = None; from omms.cli import main; "
+             "sys.exit(main(sys.argv[1:]))")
+
+
+def _without_plotly(args):
+    return subprocess.run([sys.executable, "-c", NO_PLOTLY, *map(str, args)],
+                          capture_output=True, text=True, timeout=600,
+                          env={**os.environ, "MPLBACKEND": "Agg"})
+
+
+def test_html_without_plotly_is_one_line_before_the_run(tmp_path):
+    out = tmp_path / "r"
+    p = _without_plotly(["run", "paper", "--duration", "0.5", "--html", "--out", out])
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.strip().splitlines() == [
+        "omms: error: --html: the HTML page of a run plots its signals with plotly: "
+        "pip install -e '.[html]' in the omms folder, or pip install 'plotly>=5'"]
+    assert not out.exists()                       # refused before anything was written
+    # Without --html the run needs no plotly, and its folder's page then says what to install.
+    p = _without_plotly(["run", "paper", "--duration", "0.5", "--no-figures", "--quiet",
+                         "--out", out])
+    assert p.returncode == 0, p.stderr
+    p = _without_plotly(["report", out])
+    assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
+    assert "pip install -e '.[html]'" in p.stderr.strip().splitlines()[-1]

@@ -2,8 +2,8 @@
 
 Every import between omms's modules is read from the source with ``ast`` (those inside
 functions too: a lazy import is still a dependency). The checks: no circle among the
-packages nor among the modules; the kernels import only ``math``, ``numpy`` (and ``typing``, ``enum`` for their
-declarations) and each other;
+packages nor among the modules; the kernels import only ``math``, ``numpy`` (and
+``typing``, ``enum`` for their declarations) and each other;
 the version module at the ground; no module reaching back up into the package root
 ``omms/__init__.py``; importing omms registers nothing and loads no optional dependency;
 every module under 600 lines, or saying at its top why it is longer.

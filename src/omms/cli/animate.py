@@ -1,4 +1,5 @@
-"""``omms animate``: a finished run as a GIF or MP4, the top view or the MuJoCo twin (omms.figures.animate)."""
+"""``omms animate``: a finished run as a GIF or MP4, the top view or the MuJoCo twin
+(omms.figures.animate)."""
 from __future__ import annotations
 
 import sys

@@ -8,11 +8,11 @@ import math
 import os
 import sys
 
-from ..config import ConfigError
+from ..config import ConfigError, install_hint
 from ..model.kinds import Plant
 
 __all__ = ["say", "check_duration", "kernels_cold", "require_plants", "note_compile",
-           "source_dir", "write_error", "html_report", "version", "FORCE_HELP",
+           "source_dir", "write_error", "require_html", "html_report", "version", "FORCE_HELP",
            "html_argument", "parallel_arguments", "scenario_arguments"]
 
 
@@ -87,6 +87,18 @@ def write_error(exc: OSError, out: str) -> int:
     where = exc.filename if inside else f"the outputs in {out}"
     say(f"error: --out: cannot write {where}: {exc.strerror or exc}")
     return 1
+
+
+def require_html(html: bool) -> None:
+    """``--html`` on a command whose page plots signals, without plotly: its one-line error
+    before the run starts, not after it."""
+    if not html:
+        return
+    try:
+        import plotly  # noqa: F401
+    except ImportError:
+        raise ConfigError("--html", "the HTML page of a run plots its signals with plotly: "
+                          + install_hint("html")) from None
 
 
 def html_report(out: str, results=None) -> str:

@@ -1,4 +1,5 @@
-"""``omms compare``: several scenarios run and set side by side in one table (omms.report.compare)."""
+"""``omms compare``: several scenarios run and set side by side in one table
+(omms.report.compare)."""
 from __future__ import annotations
 
 import dataclasses
@@ -7,7 +8,7 @@ import sys
 
 from ..io import outdir
 from .common import (FORCE_HELP, check_duration, html_argument, html_report, note_compile,
-                     require_plants, say, write_error)
+                     require_html, require_plants, say, write_error)
 
 
 def add_parser(sub) -> None:
@@ -35,6 +36,7 @@ def command(args) -> int:
     from ..sim.simulation import run_steps
 
     check_duration(args.duration)
+    require_html(args.html)
     scens = [sc.load(name, list(args.set or [])) for name in args.scenarios]
     require_plants(scens)
     names = labels(scens)

@@ -94,7 +94,8 @@ def command(args) -> int:
     # One line, before any folder is made or anything printed. The run's scenario.toml
     # holds the robot's plant: the folder's identity is that one.
     ran, _f, _b = preflight(scen, clock, args.wire, args.baud, speed=args.speed, robot=args.robot,
-                            bus=args.bus, sensors=args.sensors, faults=args.faults or "", timing=timing)
+                            bus=args.bus, sensors=args.sensors, faults=args.faults or "",
+                             timing=timing)
     out = outdir.prepare(args.out, scen.name, "run", [ran], force=args.force,
                          source=source_dir(args.scenario), suffix="_realtime", log=say)
     note_compile([scen])

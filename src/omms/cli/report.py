@@ -1,4 +1,5 @@
-"""``omms report``: one self-contained HTML page of run, batch, compare or tune folders (omms.html)."""
+"""``omms report``: one self-contained HTML page of run, batch, compare or tune folders
+(omms.html)."""
 from __future__ import annotations
 
 

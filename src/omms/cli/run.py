@@ -7,7 +7,7 @@ from ..config import ConfigError, install_hint
 from ..io import outdir
 from ..model.kinds import RunStatus
 from .common import (FORCE_HELP, check_duration, html_argument, html_report, note_compile,
-                     require_plants, say, scenario_arguments, source_dir, write_error)
+                     require_html, require_plants, say, scenario_arguments, source_dir, write_error)
 from .progress import fraction_bar
 
 #: A CSV above this size (bytes, estimated) gets a progress bar while it is written.
@@ -53,6 +53,7 @@ def command(args) -> int:
     from ..sim.simulation import run_steps
 
     check_duration(args.duration)
+    require_html(args.html)
     if args.parquet:
         require_pyarrow()
     formats = ("png",)

@@ -72,7 +72,8 @@ def _outlines(result, indices):
     links = (am.L1, am.L2, am.L3)
     th = np.column_stack([result[f"theta{i}"] for i in (1, 2, 3)])
     xc, yc, phi = result["X_C"], result["Y_C"], result["Phi_C"]
-    return [robot_outline(xc[k], yc[k], phi[k], th[k], L=pl.L, r=pl.r, links=links) for k in indices]
+    return [robot_outline(xc[k], yc[k], phi[k], th[k], L=pl.L, r=pl.r, links=links)
+            for k in indices]
 
 
 def snapshot_rows(result, rows: slice = slice(None), max_count: int = 12,

@@ -14,7 +14,18 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .draw import DEG, DPI, GAP_IN, MARGINS_IN, MM, PANEL_IN, check_formats, envelope, plot_trace, save
+from .draw import (
+    DEG,
+    DPI,
+    GAP_IN,
+    MARGINS_IN,
+    MM,
+    PANEL_IN,
+    check_formats,
+    envelope,
+    plot_trace,
+    save,
+)
 
 __all__ = ["OverlaySignal", "Overlay", "OVERLAYS", "overlay_figures", "overlay_figure"]
 

@@ -10,7 +10,24 @@ figure: no pyplot, an Agg canvas only.
 """
 from __future__ import annotations
 
-from . import DPI, FIGURE_STEMS, FORMATS, MAX_POINTS, OVERLAYS, SENSOR_FIGURES, TIME_FIGURES, Panel, TimeFigure, Trace, check_formats, envelope, make_figures, overlay_figures, robot_outline, snapshot_rows
+from . import (
+           DPI,
+           FIGURE_STEMS,
+           FORMATS,
+           MAX_POINTS,
+           OVERLAYS,
+           SENSOR_FIGURES,
+           TIME_FIGURES,
+           Panel,
+           TimeFigure,
+           Trace,
+           check_formats,
+           envelope,
+           make_figures,
+           overlay_figures,
+           robot_outline,
+           snapshot_rows,
+)
 
 __all__ = ["make_figures", "overlay_figures", "envelope", "robot_outline", "snapshot_rows",
            "check_formats", "TIME_FIGURES", "SENSOR_FIGURES", "OVERLAYS", "FIGURE_STEMS",

@@ -14,11 +14,36 @@ from __future__ import annotations
 import numpy as np
 
 from .. import analysis
-from .draw import darker, legend_above, new_figure, placeholder, plot_line, plot_trace, run_tag, window_note, window_rows
+from .draw import (
+    darker,
+    legend_above,
+    new_figure,
+    placeholder,
+    plot_line,
+    plot_trace,
+    run_tag,
+    window_note,
+    window_rows,
+)
 from .guides import Band, Level, draw_guides
-from .spec import (TIME_FIGURES, THETA_FROM_S, THETA_TOLERANCE_DEG, VE_FROM_S, VE_TOLERANCE,
-                   Context, Difference, Excerpt, Panel, Tail, TimeFigure, Trace, bin_max,
-                   excerpt_rows, panel_guides, tail_bin)
+from .spec import (
+    THETA_FROM_S,
+    THETA_TOLERANCE_DEG,
+    TIME_FIGURES,
+    VE_FROM_S,
+    VE_TOLERANCE,
+    Context,
+    Difference,
+    Excerpt,
+    Panel,
+    Tail,
+    TimeFigure,
+    Trace,
+    bin_max,
+    excerpt_rows,
+    panel_guides,
+    tail_bin,
+)
 
 __all__ = ["Trace", "Panel", "TimeFigure", "Excerpt", "Tail", "Difference", "Context",
            "TIME_FIGURES", "render", "THETA_TOLERANCE_DEG", "THETA_FROM_S", "VE_TOLERANCE",

@@ -20,9 +20,9 @@ import jinja2
 from markupsafe import Markup
 
 from .._version import __version__
-from ..config import ConfigError
+from ..config import ConfigError, install_hint
 
-try:                                   # a main dependency, needed by the run pages only
+try:                                   # the html extra: needed by the pages that plot signals
     from plotly.offline import get_plotlyjs, get_plotlyjs_version
 except ImportError:                    # pragma: no cover
     get_plotlyjs = get_plotlyjs_version = None
@@ -115,9 +115,9 @@ def _static(name: str) -> str:
 
 
 def _plotly_js() -> str:
-    if get_plotlyjs is None:           # pragma: no cover - a main dependency
-        raise ConfigError("report", "the HTML report of a run needs plotly: pip install "
-                          "'plotly>=5'")
+    if get_plotlyjs is None:
+        raise ConfigError("report", "the HTML page of a run plots its signals with plotly: "
+                          + install_hint("html"))
     return get_plotlyjs()
 
 

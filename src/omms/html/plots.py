@@ -259,11 +259,13 @@ def _detail(b: _Figure, panel: Panel, ctx: Context, rows, colours, guides, ax: _
         t = t_all[ex]
         for tr, c in drawn:
             name = html_label(tr.label)
-            b.signal(dax, t, ctx.values(tr)[ex], name, colour=css_colour(c), points=points, group=tr.column,
-                     opacity=0.6 if panel.average else 1.0, meta="detail", legend=False)
+            b.signal(dax, t, ctx.values(tr)[ex], name, colour=css_colour(c), points=points,
+                     group=tr.column, opacity=0.6 if panel.average else 1.0, meta="detail",
+                     legend=False)
             if panel.average:
                 b.average(dax, t, ctx.average(tr)[ex], f"{name}, average",
-                          colour=css_colour(darker(c)), points=points, group=tr.column, legend=False)
+                          colour=css_colour(darker(c)), points=points, group=tr.column,
+                          legend=False)
         b.guides([g for g in guides if isinstance(g, (Level, Band))], dax, None)
         if t.size > 1:
             b.shapes.append({"type": "rect", "name": "excerpt", "xref": ax.x,
@@ -373,13 +375,14 @@ def run_figure(fig: TimeFigure, ctx: Context, points: int) -> dict | None:
             name, hexc = html_label(tr.label), css_colour(c)
             if panel.average:
                 # the raw samples light, their average (what the claim bounds) dark on top
-                b.signal(ax, t, ctx.values(tr)[rows], name + " raw", colour=hexc, points=points, group=tr.column,
-                         opacity=0.45, band=0.6)
+                b.signal(ax, t, ctx.values(tr)[rows], name + " raw", colour=hexc, points=points,
+                         group=tr.column, opacity=0.45, band=0.6)
                 b.average(ax, t, ctx.average(tr)[rows],
                           f"{name}, {analysis.AVERAGE_WINDOW:g} s average",
                           colour=css_colour(darker(c)), points=points, group=tr.column)
             else:
-                b.signal(ax, t, ctx.values(tr)[rows], name, colour=hexc, points=points, group=tr.column)
+                b.signal(ax, t, ctx.values(tr)[rows], name, colour=hexc, points=points,
+                         group=tr.column)
         guides = panel_guides(ctx, panel, colours)
         b.guides(guides, ax, t_end)
         if panel.ylim is not None:
@@ -422,11 +425,13 @@ def overlay_figure(fig: TimeFigure, ctxs: list, labels: list, points: int) -> di
                     continue
                 colour, t = COLOURS[j % len(COLOURS)], res.t[rows]
                 name = str(escape(label))
-                b.signal(ax, t, ctx.values(tr)[rows], name, colour=colour, points=points, group=f"run{j}",
-                         opacity=0.45 if panel.average else 1.0, band=0.6 if panel.average else 0.3)
+                b.signal(ax, t, ctx.values(tr)[rows], name, colour=colour, points=points,
+                         group=f"run{j}", opacity=0.45 if panel.average else 1.0,
+                         band=0.6 if panel.average else 0.3)
                 if panel.average:
                     b.average(ax, t, ctx.average(tr)[rows], f"{name}, average",
-                              colour=css_colour(darker(colour)), points=points, group=f"run{j}", legend=False)
+                              colour=css_colour(darker(colour)), points=points, group=f"run{j}",
+                              legend=False)
                 ends.append(float(t[-1]))
             if not ends:
                 continue

@@ -154,7 +154,9 @@ class _Scale:
 
     def __call__(self, v) -> float | None:
         u = self.f(v)
-        return None if u is None else self.p0 + (u - self.lo) / (self.hi - self.lo) * (self.p1 - self.p0)
+        if u is None:
+            return None
+        return self.p0 + (u - self.lo) / (self.hi - self.lo) * (self.p1 - self.p0)
 
     def band(self) -> float:
         """A category's width in pixels."""
@@ -290,7 +292,8 @@ def _axes_layout(ax: Axes, box: dict, clip: str) -> dict:
             ys += [] if ycat else list(s.y)
     xs += [r.value for r in ax.refs if r.axis == "x"]
     ys += [r.value for r in ax.refs if r.axis == "y"]
-    sx = _Scale(xs, ax.xlog, left, left + w, categories=xcat, zero="hbars" in kinds, integer=ax.xint)
+    sx = _Scale(xs, ax.xlog, left, left + w, categories=xcat, zero="hbars" in kinds,
+                integer=ax.xint)
     sy = _Scale(ys, ax.ylog, top + h, top, categories=ycat, zero=bool(kinds & {"bars", "hist"}),
                 integer="hist" in kinds)
     grid, ticks = [], []
