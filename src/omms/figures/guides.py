@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Level", "Band", "Mark", "Span", "Steps", "Guide", "draw_guides", "BOUND"]
+__all__ = ["Level", "Band", "Mark", "Span", "Steps", "Guide", "draw_guides", "step_xy", "BOUND"]
 
 #: Colour of a claim's bound or tolerance.
 BOUND = "tab:red"
@@ -124,7 +124,7 @@ def draw_guides(ax, guides, t_end: float | None = None) -> None:
                                label=g.label if first else None, zorder=0.5)
                     first = False
         elif isinstance(g, Steps):
-            x, y = _step_xy(g.edges, g.values, t_end)
+            x, y = step_xy(g.edges, g.values, t_end)
             if x.size:
                 ax.plot(x, y, color=g.colour, ls=g.style, lw=g.width, gid=g.role,
                         label=g.label, zorder=4)
@@ -132,7 +132,7 @@ def draw_guides(ax, guides, t_end: float | None = None) -> None:
             raise TypeError(f"not a guide: {g!r}")
 
 
-def _step_xy(edges, values, t_end):
+def step_xy(edges, values, t_end):
     """The vertices of a step line: each value held from its interval's start to its end,
     clipped at ``t_end``."""
     xs, ys = [], []

@@ -29,7 +29,7 @@ from markupsafe import escape
 
 from .. import analysis
 from ..figures.draw import darker, envelope, window_note, window_rows
-from ..figures.guides import Band, Level, Mark, Span, Steps
+from ..figures.guides import Band, Level, Mark, Span, Steps, step_xy
 from ..figures.sensing import SENSOR_FIGURES
 from ..figures.spec import (TIME_FIGURES, Context, Difference, Excerpt, Panel, Tail, TimeFigure,
                             bin_max, excerpt_rows, panel_guides, resolve_colours, tail_bin)
@@ -205,7 +205,7 @@ class _Figure:
                 if drawn:
                     self.key(g.label, ax, {"color": css_rgba(g.colour, 0.3), "width": 8}, g.role)
             elif isinstance(g, Steps):
-                x, y = _step_xy(g.edges, g.values, t_end)
+                x, y = (list(map(float, v)) for v in step_xy(g.edges, g.values, t_end))
                 if x:
                     line = {"color": css_colour(g.colour), "dash": dash(g.style), "width": g.width}
                     self.data.append({"type": "scatter", "mode": "lines", "x": x, "y": y,
@@ -222,20 +222,6 @@ class _Figure:
                                  "yref": f"{ax.y} domain", "x": 0.5, "y": y,
                                  "yanchor": "bottom" if y >= 1 else "middle",
                                  "showarrow": False, "font": {"size": 11, "color": "#444"}})
-
-
-def _step_xy(edges, values, t_end) -> tuple[list, list]:
-    """The vertices of a step line, each value held over its interval, clipped at
-    ``t_end`` (omms.figures.guides draws the same)."""
-    xs, ys = [], []
-    for a, b, v in zip(edges[:-1], edges[1:], values):
-        if t_end is not None:
-            if a >= t_end:
-                break
-            b = min(b, t_end)
-        xs += [float(a), float(b)]
-        ys += [float(v), float(v)]
-    return xs, ys
 
 
 def _colours(panel: Panel) -> list:
