@@ -24,7 +24,7 @@ import time
 
 from omms import scenario as sc
 from omms.sim.simulation import simulate
-from omms.tune import Objective, tune
+from omms.tune import Objective, TuneSpec, tune
 
 #: A two-gain search of the paper's law: the platform's sliding gains.
 VARY = ("controller.gains.Q=loguniform(10,200)", "controller.gains.P=loguniform(0.05,1)")
@@ -49,9 +49,11 @@ def main(argv=None) -> dict:
     t_one = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        res = tune(base, args.trials, os.path.join(tmp, "study"), VARY, seeds=args.seeds,
-                   objective=Objective(), workers=args.workers, duration=args.duration,
-                   holdout=0, notify=lambda m: None, prune=args.prune)
+        spec = TuneSpec(base=base, trials=args.trials, out_dir=os.path.join(tmp, "study"),
+                        vary=VARY, seeds=args.seeds, objective=Objective(),
+                        workers=args.workers, duration=args.duration, holdout=0,
+                        prune=args.prune)
+        res = tune(spec, notify=lambda m: None)
         wall = time.perf_counter() - t0
     runs = args.trials * args.seeds
     rate = runs / wall

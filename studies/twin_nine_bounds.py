@@ -16,7 +16,7 @@ import sys
 
 import omms
 from omms import batch
-from omms.tune import BOUNDS, JOINT_BOUNDS, run_metrics
+from omms.tune import BOUNDS, JOINT_BOUNDS, TrialRun, measure
 
 from common import duration as duration_option
 
@@ -43,10 +43,11 @@ def main():
         sys.argv.remove("--plain")
     runs = int(sys.argv[1]) if len(sys.argv) > 1 else 20
     base = omms.load(TAPE, [] if plain else TIGHT)
-    jobs = [(omms.load(TAPE, ([] if plain else TIGHT) + [f"seed={seed + i}"]), i, {},
-             duration, 10.0 if duration is None or duration > 10.0 else 0.0)
+    jobs = [TrialRun(scenario=omms.load(TAPE, ([] if plain else TIGHT) + [f"seed={seed + i}"]),
+                     run=i, drawn={}, duration=duration,
+                     transient=10.0 if duration is None or duration > 10.0 else 0.0)
             for i in range(runs)]
-    rows = sorted(batch.execute(jobs, workers, fn=run_metrics), key=lambda r: r["seed"])
+    rows = sorted(batch.execute(jobs, workers, fn=measure), key=lambda r: r["seed"])
     bad = [r for r in rows if r["status"] != "completed"]
     print(f"{base.name}{'' if plain else ' (' + ', '.join(TIGHT) + ')'}: seeds "
           f"{seed}..{seed + runs - 1}, {len(rows) - len(bad)} of {runs} completed")

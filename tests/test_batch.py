@@ -63,7 +63,7 @@ def test_batch_rows_equal_single_runs(tmp_path):
     assert [r["run"] for r in rows] == [0, 1, 2]
     for (i, scen, drawn), row in zip(batch.expand(base, 3, VARY), rows):
         res = omms.simulate(scen, duration=DUR)
-        m = batch._flat_metrics(analysis.metrics(res))
+        m = batch.flat_metrics(analysis.metrics(res))
         assert row["seed"] == scen.seed
         for key, val in drawn.items():
             assert row[key] == val
@@ -226,7 +226,7 @@ def test_a_failed_first_row_then_completed_rows_widen_the_table(tmp_path):
     rows = batch.run_batch(base, 2, str(tmp_path / "b"), ["controller.gains.Q=values(25, 15)"],
                            workers=1, duration=0.5, notify=lambda m: None)
     assert [r["status"] for r in rows] == ["failed", "completed"]
-    header, cells, damaged = batch._parse(_table_text(path))
+    header, cells, damaged = batch.parse_table(_table_text(path))
     assert damaged == 0 and len(cells) == 2 and "e1_max" in header
     assert header[:7] == ["run", "seed", "controller.gains.Q", "status", "reason",
                           "wall_time_s", "claims_holding"]
@@ -309,7 +309,7 @@ def test_a_damaged_table_is_repaired_and_resumed(tmp_path, small_reference, how)
     assert _strip(rows) == ref
     assert f"dropped {dropped} damaged row{'s' if dropped > 1 else ''}" in " ".join(said)
     assert f"resuming: {kept} of 4 runs" in " ".join(said)
-    header, cells, damaged = batch._parse(_table_text(out / "runs.csv"))
+    header, cells, damaged = batch.parse_table(_table_text(out / "runs.csv"))
     assert damaged == 0 and len(cells) == 4
     assert _table_text(out / "runs.csv").count("run,seed") == 1
     assert not list(out.glob(".*.tmp"))

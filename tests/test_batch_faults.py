@@ -51,9 +51,9 @@ def _table(out):
     if not os.path.exists(path):
         return {}, 0
     with open(path, encoding="utf-8", errors="replace", newline="") as fh:
-        header, rows, damaged = batch._parse(fh.read())
+        header, rows, damaged = batch.parse_table(fh.read())
     def fix(v):
-        v = batch._num(v)
+        v = batch.cell_value(v)
         return "nan" if isinstance(v, float) and math.isnan(v) else v
     return {int(r[0]): {k: fix(v) for k, v in zip(header, r) if k != "wall_time_s"}
             for r in rows}, damaged

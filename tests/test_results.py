@@ -97,7 +97,7 @@ def test_a_batch_summary_matches_its_table(tmp_path):
     assert s["counts"] == {"runs": 4, "rows": len(table), "completed": 4, "stopped_early": 0,
                            "failed": 0, "missing": 0}
     assert s["statuses"] == {"completed": len(table)}
-    base = set(batch._base_columns())
+    base = set(batch.base_columns([]))
     metric_cols = [c for c in table[0] if c not in base]
     assert set(s["metrics"]) == set(metric_cols)
     varied = 0

@@ -242,7 +242,8 @@ def test_without_optuna_one_line(tmp_path):
     res = subprocess.run([sys.executable, "-c", code], env=ENV, capture_output=True,
                          text=True, timeout=120)
     assert res.returncode == 2
-    assert res.stderr == "omms: error: tune: needs optuna: pip install 'omms[tune]'\n"
+    assert res.stderr == ("omms: error: tune: needs optuna: pip install -e '.[tune]' in the "
+                          "omms folder, or pip install 'optuna>=3.5' 'cmaes>=0.10'\n")
 
 
 def test_batch_draws_loguniform():
@@ -319,7 +320,7 @@ def test_joint_angle_bounds_on_the_twin_against_the_analytic_plant():
     from omms import scenario as sc
     from omms.tune import FAILURE, Objective, run_metrics, run_value
     twin = sc.load("experiment_realistic")
-    row = run_metrics(twin, 0, {}, 3.0, 1.0)
+    row = run_metrics(twin, 0, {}, 3.0, transient=1.0)
     assert row["status"] == "completed"
     a = omms.simulate(twin, duration=3.0)
     b = omms.simulate(dataclasses.replace(twin, plant="analytic"), duration=3.0)
@@ -332,7 +333,7 @@ def test_joint_angle_bounds_on_the_twin_against_the_analytic_plant():
     # --bounds with a joint angle judges it; on the analytic plant a row has none.
     ob = Objective(bounds=("theta2",), saturation_weight=0.0, chattering_weight=0.0)
     assert run_value(row, ob) == pytest.approx(row["theta2_ratio"])
-    flat = run_metrics(sc.load("realistic_ideal_sensors"), 1, {}, 3.0, 1.0)
+    flat = run_metrics(sc.load("realistic_ideal_sensors"), 1, {}, 3.0, transient=1.0)
     assert not any(k.startswith("theta") for k in flat)
     assert run_value(flat, ob) == FAILURE
 
@@ -364,23 +365,24 @@ def test_a_run_stops_where_a_ratio_passes_the_threshold():
     import numpy as np
     import omms
     from omms import scenario as sc
-    from omms.tune import BOUNDS, _Above, run_metrics
+    from omms.tune import BOUNDS, StopAbove, run_metrics
     s = sc.load("realistic_ideal_sensors")
     full = omms.simulate(s, duration=3.0)
     ratio = np.max([np.abs(full[name]) / (b / k) for name, b, k, _u in BOUNDS], axis=0)
     late = full.t >= 1.0
     thr = 0.5 * float(ratio[late].max())
     want = int(np.flatnonzero(late & (ratio > thr))[0])
-    rule = _Above(thr, ("e1", "e2", "e3", "e4", "e5", "e6"), 1.0)
+    rule = StopAbove(thr, ("e1", "e2", "e3", "e4", "e5", "e6"), 1.0)
     cut = omms.simulate(s, duration=3.0, stop=rule)
     assert cut.status.startswith(f"stopped at t = {full.t[want]:.3f} s: pruned")
     assert len(cut.t) == want + 1
     assert np.array_equal(cut.data, full.data[:want + 1])
     assert rule.ratio == pytest.approx(float(ratio[want]), rel=1e-12)
-    row = run_metrics(s, 0, {}, 3.0, 1.0, thr, ("e1", "e2", "e3", "e4", "e5", "e6"))
+    row = run_metrics(s, 0, {}, 3.0, transient=1.0, stop_above=thr,
+                      bounds=("e1", "e2", "e3", "e4", "e5", "e6"))
     assert row["pruned"] and row["lower_bound"] == rule.ratio
     # A threshold above every ratio never stops it.
-    assert omms.simulate(s, duration=3.0, stop=_Above(1e9, ("e1",), 1.0)).status \
+    assert omms.simulate(s, duration=3.0, stop=StopAbove(1e9, ("e1",), 1.0)).status \
         == full.status
 
 
@@ -390,7 +392,7 @@ def test_pruning_is_exact_for_the_worst_ratio(tmp_path, capsys):
     import dataclasses
 
     from omms import scenario as sc
-    from omms.tune import Objective, _scenario_of, aggregate, parse_space, run_metrics, run_value
+    from omms.tune import Objective, aggregate, parse_space, run_metrics, run_value, scenario_of
     out = tmp_path / "pruned"
     code, cap = _tune(["--trials", "8", "--seeds", "2", "--workers", "1", "--holdout", "0",
                        "--prune", "--out", str(out), *SMALL], capsys)
@@ -411,9 +413,9 @@ def test_pruning_is_exact_for_the_worst_ratio(tmp_path, capsys):
     for t in pruned:
         lb = t.user_attrs["lower_bound"]
         assert lb > best and t.intermediate_values[max(t.intermediate_values)] == lb
-        scen = _scenario_of(base, space, t.params)
+        scen = scenario_of(base, space, t.params)
         full = aggregate([run_value(run_metrics(dataclasses.replace(scen, seed=j), 0, {},
-                                                2.0, 1.0), ob) for j in (0, 1)], ob)
+                                                2.0, transient=1.0), ob) for j in (0, 1)], ob)
         assert full >= lb > best
     rows = list(csv.DictReader(open(out / "trials.csv")))
     assert {r["state"] for r in rows} == {"COMPLETE", "PRUNED"}

@@ -30,6 +30,8 @@ import os
 
 import numpy as np
 
+from ..model.kinds import RunStatus
+
 __all__ = ["SMALLER_IS_WORSE", "PERCENTILES", "summarize_rows", "summary_markdown",
            "write_summary"]
 
@@ -74,7 +76,7 @@ def _stats(rows: list[dict], col: str) -> dict:
     return out
 
 
-def summarize_rows(rows: list[dict], base_columns: list[str], scenario: str, n_runs: int,
+def summarize_rows(rows: list[dict], base_columns: list[str], scenario: str, n_runs: int, *,
                    vary_columns: list[str] = ()) -> dict:
     """The ``summary.json`` content of a batch's rows (omms.batch.read_table).
 
@@ -83,8 +85,8 @@ def summarize_rows(rows: list[dict], base_columns: list[str], scenario: str, n_r
     """
     rows = sorted(rows, key=lambda r: r["run"])
     status = collections.Counter(str(r["status"]) for r in rows)
-    done = [r for r in rows if r["status"] == "completed"]
-    failed = status.get("failed", 0)
+    done = [r for r in rows if r["status"] == RunStatus.COMPLETED]
+    failed = status.get(RunStatus.FAILED.value, 0)
     counts = {"runs": n_runs, "rows": len(rows), "completed": len(done),
               "stopped_early": len(rows) - len(done) - failed, "failed": failed,
               "missing": max(0, n_runs - len(rows))}
@@ -135,7 +137,7 @@ def summary_markdown(summary: dict) -> str:
              f"Runs: {c['completed']} completed, {c['stopped_early']} stopped early, "
              f"{c['failed']} failed" + (f", {c['missing']} without a row" if c["missing"]
                                         else "") + f" (of {c['runs']}).", ""]
-    others = {s: n for s, n in summary["statuses"].items() if s != "completed"}
+    others = {s: n for s, n in summary["statuses"].items() if s != RunStatus.COMPLETED}
     if others:
         lines += ["| status | runs |", "|---|---|"]
         lines += [f"| {s.replace('|', chr(92) + '|')} | {n} |" for s, n in others.items()]
@@ -164,13 +166,13 @@ def summary_markdown(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_summary(out_dir: str, rows: list[dict], base_columns: list[str], scenario: str,
+def write_summary(out_dir: str, rows: list[dict], *, base_columns: list[str], scenario: str,
                   n_runs: int, vary_columns: list[str] = ()) -> dict:
     """Write ``out_dir/summary.json`` and ``out_dir/summary.md`` atomically; returns the
     summary. Raises OSError if they cannot be written."""
     from ..io.atomic import write_atomic
     from ..report import json_text
-    summary = summarize_rows(rows, base_columns, scenario, n_runs, vary_columns)
+    summary = summarize_rows(rows, base_columns, scenario, n_runs, vary_columns=vary_columns)
     write_atomic(os.path.join(out_dir, "summary.json"), json_text(summary).encode())
     write_atomic(os.path.join(out_dir, "summary.md"), summary_markdown(summary).encode())
     return summary

@@ -72,7 +72,7 @@ exit status: 0 done, 2 bad input (one line: omms: error: FIELD: reason).""")
 
 def command(args) -> int:
     from .. import scenario as sc
-    from ..tune import Objective, tune
+    from ..tune import Objective, TuneSpec, tune
 
     bounds = {} if args.bounds is None else {
         "bounds": tuple(b.strip() for b in args.bounds.split(",") if b.strip())}
@@ -85,18 +85,18 @@ def command(args) -> int:
     line = Line(sys.stderr)
     say = line.say
 
-    def show(p: dict) -> None:
-        best = ("-" if p["best"] is None else f"{p['best']:.4g} (trial {p['best_trial']})")
-        msg = (f"trial {p['done']}/{p['total']}  best {best}  "
-               f"{p['runs_per_s']:.2f} runs/s" + (f"  {p['pruned']} pruned" if args.prune
-                                                  else ""))
-        line.show(msg, final=p["done"] == p["total"])
+    def show(p) -> None:
+        best = "-" if p.best is None else f"{p.best:.4g} (trial {p.best_trial})"
+        msg = (f"trial {p.done}/{p.total}  best {best}  {p.runs_per_s:.2f} runs/s"
+               + (f"  {p.pruned} pruned" if args.prune else ""))
+        line.show(msg, final=p.done == p.total)
 
-    res = tune(scen, args.trials, out, args.vary or [], seeds=args.seeds, objective=objective,
-               sampler=args.sampler, workers=args.workers, scheduler=args.scheduler,
-               duration=args.duration, holdout=args.holdout,
-               connect_timeout=args.connect_timeout, progress=None if args.quiet else show,
-               notify=say, prune=args.prune)
+    spec = TuneSpec(base=scen, trials=args.trials, out_dir=out, vary=args.vary or [],
+                    seeds=args.seeds, objective=objective, sampler=args.sampler,
+                    workers=args.workers, scheduler=args.scheduler, duration=args.duration,
+                    holdout=args.holdout, connect_timeout=args.connect_timeout,
+                    prune=args.prune)
+    res = tune(spec, progress=None if args.quiet else show, notify=say)
     params = ", ".join(f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}"
                        for k, v in res.best_params.items())
     say(f"best: trial {res.best_trial}, {objective.name} {res.best_value:.4g} ({params}); "

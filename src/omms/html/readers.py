@@ -199,7 +199,7 @@ def read_batch(folder: str) -> Batch:
     if not isinstance(summary, dict) or "metrics" not in summary:
         base = header[:header.index("claims_holding") + 1] if "claims_holding" in header else header
         summary = summarize_rows(rows, base, rec.get("scenario", {}).get("name", "?"),
-                                 int(rec.get("runs", len(rows))), vary)
+                                 int(rec.get("runs", len(rows))), vary_columns=vary)
     return Batch(folder, summary, rows, vary, toml)
 
 

@@ -206,6 +206,14 @@ class Scenario:
             raise ConfigError("twin.timestep", f"{self.twin.timestep:g} s does not divide the "
                               f"control period sim.dt_control = {self.sim.dt_control:g} s "
                               "(the twin steps a whole number of times a period)")
+        if self.plant == Plant.MUJOCO and self.hierarchy.enabled and divides(
+                self.twin.timestep, self.sim.dt_control):
+            steps = int(round(self.sim.dt_control / self.twin.timestep))
+            if steps % self.hierarchy.slave_steps:
+                # the slaves sample between MuJoCo steps (omms.twin.plant.TwinPlant)
+                raise ConfigError("hierarchy.slave_steps", f"must divide the {steps} MuJoCo "
+                                  f"steps of a control period (sim.dt_control / "
+                                  f"twin.timestep) on the twin")
         if self.hierarchy.enabled and self.actuators.delay_steps:
             raise ConfigError("actuators.delay_steps", "a delay with hierarchy.enabled is not "
                               "modelled (the slaves would need the master's delayed set-points)")

@@ -19,7 +19,6 @@ import math
 import numpy as np
 
 from .. import engine
-from ..config import ConfigError
 from ..kernels.plant import arm_disturbance
 from ..kernels.records import LoopState, State, Status
 from .model import ARM_JOINTS, WHEEL_JOINTS, build_mjcf
@@ -61,10 +60,8 @@ class TwinPlant:
         self._platform = m.body("platform").id
         T = scenario.sim.dt_control
         self._steps = int(round(T / m.opt.timestep))
+        # (the scenario's own check: slave_steps divides the period's MuJoCo steps)
         ns = scenario.hierarchy.slave_steps if scenario.hierarchy.enabled else 1
-        if self._steps % ns:
-            raise ConfigError("hierarchy.slave_steps", f"must divide the {self._steps} MuJoCo "
-                              "steps of a control period")
         self._stride = self._steps // ns
         mujoco.mj_forward(self.model, self.data)
         # Views into MuJoCo's buffers, looked up once: the loop reads them every step.
