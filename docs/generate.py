@@ -173,8 +173,9 @@ def _claims(overrides=()):
 def claims_table() -> str:
     """docs/claims.md: Section 5.1's claims on `paper` at 10 ms, as `omms run` writes them."""
     from omms.report import claims_markdown
+    from omms.analysis import count_claims
     c = _claims()
-    held = sum(x["holds"] is True for x in c)
+    held = count_claims(c).held
     return (f"`omms run` (scenario `paper`, seed 0, 10 ms sampling): **{held} of {len(c)}** "
             f"claims hold.\n\n" + claims_markdown({"claims": c}).rstrip())
 
@@ -182,6 +183,7 @@ def claims_table() -> str:
 def claims_facts() -> str:
     """docs/claims.md: the numbers its reading of the table quotes."""
     r, fast = run("paper"), run("paper", None, ONE_MS)
+    from omms.analysis import count_claims
     c1 = _claims(ONE_MS)
     m1 = fast.metrics()
     settle = max(m1[n]["settling_time_s"] for n in ("e1", "e2", "e3"))
@@ -193,7 +195,7 @@ def claims_facts() -> str:
         f"disturbance for a whole period. That leaves a steady +-{_g(_late_max(r, 'e1') * MM)} "
         f"mm / +-{_g(_late_max(r, 'e3') * DEG)} deg oscillation of e_o (max after 10 s).",
         f"  - At 1 ms sampling (`--set sim.dt_control=0.001 --set sim.substeps=1`), e_o "
-        f"settles in {settle:.2f} s and {sum(x['holds'] is True for x in c1)} of {len(c1)} "
+        f"settles in {settle:.2f} s and {count_claims(c1).held} of {len(c1)} "
         f"claims hold.",
     ]
     lines.append(f"  - With the arm disturbance off (`--set disturbance.tau_amplitude=[0,0,0]`), "
@@ -215,8 +217,9 @@ def claims_facts() -> str:
 def readme_paper() -> str:
     """README: what omms reproduces of the paper, in five lines."""
     r = run("paper")
+    from omms.analysis import count_claims
     c, c1 = _claims(), _claims(ONE_MS)
-    held, held1 = (sum(x["holds"] is True for x in cs) for cs in (c, c1))
+    held, held1 = (count_claims(cs).held for cs in (c, c1))
     real = _seeds("realistic")
     e1 = max(real["e1"]["true"])
     e1m = max(real["e1"]["meas"])

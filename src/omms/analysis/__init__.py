@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import math
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .. import engine
@@ -23,7 +25,8 @@ from ..model.params import ArmParams, PlatformParams
 from ..model.path import PathSpec
 
 __all__ = ["TRANSIENT", "settling_time", "moving_average", "columns", "metrics", "claims",
-           "phase_masks", "printed_values_apply", "PAPER_WHEEL_SPEEDS"]
+           "ClaimCount", "count_claims", "phase_masks", "printed_values_apply",
+           "PAPER_WHEEL_SPEEDS"]
 
 TRANSIENT = 10.0        # s
 SETTLE_FRACTION = 0.05
@@ -95,7 +98,8 @@ class _Columns:
         return self._stats[name]
 
     def average_maxabs(self, name: str, n: int) -> float:
-        """max |centred moving average over n samples| after the transient (:func:`moving_average`)."""
+        """max |centred moving average over n samples| after the transient
+        (:func:`moving_average`)."""
         return _kernels().stats.moving_average_maxabs(self[name], max(1, int(n)), self.after)
 
 
@@ -191,6 +195,21 @@ def printed_values_apply(scenario) -> bool:
             and tuple(scenario.controller.gains.theta_d_deg) == (45.0, 90.0, -45.0)
             and (pl.L, pl.r) == (ref_pl.L, ref_pl.r)
             and (arm.L1, arm.L2, arm.L3) == (ref_arm.L1, ref_arm.L2, ref_arm.L3))
+
+
+class ClaimCount(NamedTuple):
+    """How many of a run's claims hold, of those it could assess, and how many it could not."""
+
+    held: int
+    assessed: int
+    not_assessed: int
+
+
+def count_claims(claim_list: list[dict]) -> ClaimCount:
+    """Count the claims of :func:`claims` (``holds`` True, False, or None: not assessed)."""
+    assessed = [c for c in claim_list if c.get("holds") is not None]
+    return ClaimCount(held=sum(1 for c in assessed if c["holds"]), assessed=len(assessed),
+                      not_assessed=len(claim_list) - len(assessed))
 
 
 def claims(result) -> list[dict]:

@@ -40,7 +40,7 @@ def flat_metrics(m: dict) -> dict:
 
 def run_one(scen: Scenario, run_id: int, drawn: dict, duration: float | None = None) -> dict:
     """Simulate one run (the Scenario travels to a worker pickled) -> its table row."""
-    from ..analysis import claims, columns, metrics
+    from ..analysis import claims, columns, count_claims, metrics
     from ..sim.simulation import simulate
     t0 = time.perf_counter()
     res = simulate(scen, duration=duration)
@@ -48,7 +48,7 @@ def run_one(scen: Scenario, run_id: int, drawn: dict, duration: float | None = N
            "wall_time_s": time.perf_counter() - t0, "claims_holding": 0}
     cols = columns(res)      # read the columns once for both
     row.update(flat_metrics(metrics(cols)))
-    row["claims_holding"] = sum(1 for c in claims(cols) if c["holds"])
+    row["claims_holding"] = count_claims(claims(cols)).held
     return row
 
 

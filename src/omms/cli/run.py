@@ -89,13 +89,12 @@ def command(args) -> int:
     finally:
         if bar is not None:
             bar.end()
-    assessed = [c for c in summary["claims"] if c["holds"] is not None]
-    held = sum(1 for c in assessed if c["holds"])
-    skipped = len(summary["claims"]) - len(assessed)
-    note = f" ({skipped} not assessed)" if skipped else ""
+    from ..analysis import count_claims
+    n = count_claims(summary["claims"])
+    note = f" ({n.not_assessed} not assessed)" if n.not_assessed else ""
     print(f"omms: {summary['status']}; {summary['steps']} steps in "
           f"{summary['wall_time_s']:.1f} s; claims holding ({summary['claims_of']}): "
-          f"{held}/{len(assessed)}{note}",
+          f"{n.held}/{n.assessed}{note}",
           file=sys.stderr)
     if args.html:
         html_report(out)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 
+from ..analysis import count_claims
 from ..figures.spec import Context
 from ..kernels.records import COLUMN_UNITS
 from .motion import top_view
@@ -38,10 +39,9 @@ def metric_unit(signal: str) -> tuple[float, str]:
 
 def claims_data(claims: list[dict]) -> dict:
     """The claims table's data (``sections/claims.html.j2``)."""
-    assessed = [c for c in claims if c.get("holds") is not None]
+    n = count_claims(claims)
     return {"claims": claims, "expected": any("expected" in c for c in claims),
-            "held": sum(1 for c in assessed if c["holds"]), "assessed": len(assessed),
-            "skipped": len(claims) - len(assessed)}
+            "held": n.held, "assessed": n.assessed, "skipped": n.not_assessed}
 
 
 def _metrics_data(metrics: dict) -> dict:
