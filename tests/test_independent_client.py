@@ -970,7 +970,10 @@ def test_six_slaves_on_a_bus_fifty_ticks(firmware_exe):
     hub = Hub(8)
     slaves, spy, fd = [], None, None
     try:
-        slaves = start_six(firmware_exe, hub.paths[:6], ["--watchdog", 0.5], counts=True)
+        # The slaves' watchdog runs on the host's clock: 30 s, so that a host that stalls
+        # these processes for a moment (a loaded CI machine stalled two for over 0.5 s) does
+        # not trip it. The watchdog's own behaviour is test_slave_watchdog_and_reset's.
+        slaves = start_six(firmware_exe, hub.paths[:6], ["--watchdog", 30], counts=True)
         fd = os.open(hub.paths[6], os.O_RDWR | os.O_NOCTTY)
         tty.setraw(fd)
         spy = Spy(hub.paths[7])
