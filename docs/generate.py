@@ -164,6 +164,34 @@ def layout_table() -> str:
     return "\n".join(lines)
 
 
+def estimators_table() -> str:
+    """docs/sensors.md: each rate estimator's lag and frequency response (exact, from
+    omms.sensors.estimators), at the 10 ms period."""
+    import cmath
+    from omms.sensors.estimators import (VelocityEstimatorSpec, estimator_response,
+                                         low_frequency_lag)
+    T, omegas = 0.01, (2.0, 10.0, 30.0, 100.0)
+    rows = (("`difference` (default)", "`(z_k - z_{k-1})/T`", "T/2",
+             VelocityEstimatorSpec(method="difference")),
+            ("`lowpass`, tau = 20 ms", "the difference through `y += a (d - y)`, `a = 1 - "
+             "exp(-T/tau)` (exact ZOH discretisation)", "T/2 + T p/(1 - p), p = exp(-T/tau)",
+             VelocityEstimatorSpec(method="lowpass", tau=0.02)),
+            ("`alpha_beta`, omega_n = 100 rad/s", "alpha-beta tracker on the positions, double "
+             "pole p = exp(-omega_n T): alpha = 1 - p^2, beta = (1 - p)^2",
+             "T/2 + 2T p/(1 - p)", VelocityEstimatorSpec(method="alpha_beta", omega_n=100.0)))
+    lines = ["| method (`VelocityEstimatorSpec.method`) | estimate | low-frequency lag | gain at "
+             "2 / 10 / 30 / 100 rad/s | lag at 2 / 10 / 30 / 100 rad/s (ms) |",
+             "|---|---|---|---|---|"]
+    for name, what, lag_form, spec in rows:
+        ep = spec.params(T)
+        h = [estimator_response(w, ep) for w in omegas]
+        gains = ", ".join(f"{abs(x):.3f}" for x in h)
+        lags = ", ".join(f"{-cmath.phase(x) / w * 1e3:.1f}" for x, w in zip(h, omegas))
+        lines.append(f"| {name} | {what} | {lag_form} = **{low_frequency_lag(ep) * 1e3:.1f} "
+                     f"ms** | {gains} | {lags} |")
+    return "\n".join(lines)
+
+
 # --- blocks from runs -------------------------------------------------------------------------
 
 def _claims(overrides=()):
@@ -333,6 +361,59 @@ def calibration_table() -> str:
     return "\n".join(lines)
 
 
+def eq47_tables() -> str:
+    """docs/sensors.md: Eq. 47's reconstruction error along the paper's path, printed and
+    compensated, for three roller offsets b (omms.sensors.touch.eq47_error_along_path)."""
+    from omms.model.path import Path, PathSpec
+    from omms.sensors.touch import TouchSensorSpec, eq47_error_along_path
+    path = Path(PathSpec())
+    s = np.arange(0.0, path.length, 0.0005)
+    kappa = np.asarray(path.at_arclength(s)[3])
+    inner = path.junctions[1:-1]
+    near = np.min(np.abs(s[:, None] - inner[None, :]), axis=1) <= 0.025
+    zones = (("line interior", ~near & (kappa == 0.0)), ("arc interior", ~near & (kappa != 0.0)),
+             ("junctions (+-25 mm)", near))
+    placements = ((0.0, 0.0), (0.002, math.radians(2.0)), (-0.002, -math.radians(2.0)))
+
+    def cell(err, mask):
+        m = np.abs(err[mask]).max(axis=0)
+        e1, e2, e3 = m[0] * MM, m[1] * MM, m[2] * DEG
+        return ", ".join("0" if v < 5e-4 else f"{v:.3f} {u}"
+                         for v, u in ((e1, "mm"), (e2, "mm"), (e3, "deg")))
+
+    head = ["rollers", "Eq. 47"] + [f"{z}: e1, e2, e3" for z, _ in zones]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for b, modes in ((0.010, (False, True)), (0.020, (False, True)), (0.030, (False,))):
+        spec = TouchSensorSpec(roller_offset=b)
+        for comp in modes:
+            err = np.max([np.abs(eq47_error_along_path(path, spec, s, e2, e3=e3,
+                                                        compensate=comp))
+                          for e2, e3 in placements], axis=0)
+            cells = [f"b = {b * 1e3:.0f} mm", "compensated" if comp else "printed"]
+            cells += [cell(err, m) for _, m in zones]
+            if b == 0.020 and not comp:
+                cells = [f"**{c}**" for c in cells]
+                cells[0] = f"**b = {b * 1e3:.0f} mm (default)**"
+            lines.append("| " + " | ".join(cells) + " |")
+    # The profile across the first junction (line into the first arc), E on the path.
+    sj = float(inner[0])
+    ds = np.arange(-0.020, 0.0201, 0.005)
+    spec = TouchSensorSpec()
+    printed = eq47_error_along_path(path, spec, sj + ds)
+    comp = eq47_error_along_path(path, spec, sj + ds, compensate=True)
+    lines += ["", "The profile across the first junction (line into the first arc; default "
+              "rollers, e = 0; errors in mm, mm, deg):", "",
+              "| s - s_j (mm) | " + " | ".join(f"{d * 1e3:+.0f}".replace("+0", "0")
+                                               for d in ds) + " |",
+              "|---|" + "---|" * len(ds)]
+    for name, col, scale, src in (("e1", 0, MM, printed), ("e2 printed", 1, MM, printed),
+                                  ("e2 compensated", 1, MM, comp), ("e3", 2, DEG, printed)):
+        vals = [src[i, col] * scale for i in range(len(ds))]
+        lines.append(f"| {name} | " + " | ".join("0" if abs(v) < 5e-4 else f"{v:.3f}"
+                                                 for v in vals) + " |")
+    return "\n".join(lines)
+
+
 TWIN_RUNS = ("experiment_coupled", "experiment_realistic", "experiment_hardware")
 
 
@@ -369,6 +450,8 @@ BLOCKS = (
     Block("docs/commands.md", "reference", commands_reference, runs=False),
     Block("docs/scenarios.md", "builtins", scenarios_table, runs=False),
     Block("docs/develop.md", "layout", layout_table, runs=False),
+    Block("docs/sensors.md", "estimators", estimators_table, runs=False),
+    Block("docs/sensors.md", "eq47", eq47_tables),
     Block("docs/claims.md", "claims", claims_table),
     Block("docs/claims.md", "claims-facts", claims_facts),
     Block("docs/realistic.md", "seeds-realistic", seeds_table("realistic")),
